@@ -1,0 +1,50 @@
+"""One exception root for the project.
+
+The CLI turns every :class:`OnearmError` into one line on stderr and an exit code:
+``BadInput`` -> 2, ``NotConverged`` -> 3, ``HardwareError`` -> 4, any other -> 1.
+"""
+
+from __future__ import annotations
+
+
+class OnearmError(Exception):
+    """Root of every error onearm raises on purpose."""
+
+    exit_code = 1
+
+
+class BadInput(OnearmError, ValueError):
+    """A value given by the user (CLI, config, file) is invalid. The message names the
+    value and the fix."""
+
+    exit_code = 2
+
+
+class NotConverged(OnearmError):
+    """A run reached its maximum generation count without meeting the tolerance."""
+
+    exit_code = 3
+
+
+class HardwareError(OnearmError):
+    """A device failed (bus error, missing sensor, lost IMU) after retries."""
+
+    exit_code = 4
+
+
+class MissingExtra(OnearmError):
+    """An optional dependency is not installed; the message names the pip extra."""
+
+    exit_code = 2
+
+
+def require(module: str, extra: str):
+    """Import ``module`` or raise :class:`MissingExtra` naming ``pip install 'onearm[extra]'``."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise MissingExtra(
+            f"{module} is not installed: install it with pip install 'onearm[{extra}]'"
+        ) from exc

@@ -1,0 +1,1 @@
+"""Robots the learner can drive: kinematic (paper's simulation), sim (MuJoCo), pi (real)."""
