@@ -1,0 +1,226 @@
+"""The ``onearm`` command. ``main(argv) -> exit code``; ``entry()`` is the console script.
+
+Exit codes: 0 trained / done, 1 unexpected error, 2 bad input, 3 not converged,
+4 hardware fault, 130 stopped by Ctrl-C or SIGTERM (the run is resumable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from .errors import BadInput, OnearmError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad input in one line with exit code 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise BadInput(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _whole(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+
+
+def _add_train(sub) -> None:
+    p = sub.add_parser("train", help="train the network on a robot, one generation at a time",
+                       description="Train the network generation by generation until the "
+                       "error is within tolerance. The paper's Case 1: onearm train --hidden 2 "
+                       "--lr 0.8 --tolerance 1 --target 90 120; Case 2: --lr 0.5 --tolerance 5.")
+    p.add_argument("--robot", choices=["kinematic", "sim", "pi"],
+                   help="kinematic (paper's simulation), sim (MuJoCo), pi (real robot)")
+    p.add_argument("--task", choices=["target", "crawl", "turn", "reach"], help="what to learn")
+    p.add_argument("--hidden", type=_whole, help="hidden neurons H (default 2)")
+    p.add_argument("--lr", type=_number, help="learning rate (default 0.8)")
+    p.add_argument("--tolerance", type=_number,
+                   help="error tolerance: degrees for target, cm for crawl (default 1)")
+    p.add_argument("--target", type=_number, nargs=2, metavar=("A", "B"),
+                   help="required servo angles in degrees (default 90 120)")
+    p.add_argument("--seed", type=_whole, help="seed of the run's random generator (default 0)")
+    p.add_argument("--max-generations", type=_whole, help="give up after this many (default 10000)")
+    p.add_argument("--optimizer", help="gd (paper, default), momentum, adam, lm")
+    p.add_argument("--schedule", help="learning-rate schedule: constant, exp, step, inverse, bold")
+    p.add_argument("--decay", type=_number, help="decay per generation of exp/inverse schedules")
+    p.add_argument("--angle-range", help="normalization preset: servo (0..180) or paper-tables")
+    p.add_argument("--input", type=_number, dest="input_value",
+                   help="value of the input neuron (default: random, seeded)")
+    p.add_argument("--distance", type=_number, dest="required_dx_cm",
+                   help="crawl: required forward cm per stroke (default: the most it can do)")
+    p.add_argument("--heading-tolerance", type=_number, dest="heading_tolerance_deg",
+                   help="crawl: heading change allowed per stroke, degrees (default 5)")
+    p.add_argument("--turn", type=_number, dest="turn_deg",
+                   help="turn: required heading change per stroke, degrees")
+    p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML")
+    p.add_argument("--emulate", action="store_true", default=None,
+                   help="pi: run the whole Pi stack against emulated devices")
+    p.add_argument("--config", metavar="FILE.toml", help="settings file (flags override it)")
+    p.add_argument("--out", metavar="DIR", help="new run directory (default runs/<name>)")
+    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_report(sub) -> None:
+    p = sub.add_parser("report", help="print the generation table and write the figures",
+                       description="Print the paper's generation table (Tables 3 and 4) for "
+                       "a run and write its figures (Figs 7-10) as PNG into DIR/report/.")
+    p.add_argument("run_dir", metavar="DIR")
+    p.add_argument("--no-plots", action="store_true", help="table only")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="onearm", description="A one-armed robot that teaches itself to crawl.")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"onearm {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_train(sub)
+    _add_report(sub)
+    return p
+
+
+TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
+                "max_generations", "optimizer", "schedule", "decay", "angle_range",
+                "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
+                "robot_config", "emulate")
+
+
+def _config_from_args(args) -> Any:
+    from .config import RunConfig, load_toml
+
+    settings: dict[str, Any] = {}
+    if args.config:
+        settings.update(load_toml(args.config))
+    for name in TRAIN_FIELDS:
+        v = getattr(args, name)
+        if v is not None:
+            settings[name] = list(v) if name == "target" else v
+    return RunConfig.from_dict(settings, source=args.config or "settings")
+
+
+def _default_out(config) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{config.task}-{config.robot}-seed{config.seed}-{stamp}"
+    out, k = base, 1
+    while out.exists():
+        k += 1
+        out = base.with_name(f"{base.name}-{k}")
+    return out
+
+
+class _Bar:
+    """A one-line progress bar on stderr; silent when stderr is not a terminal."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.last = 0.0
+
+    def __call__(self, g: int, g_max: int, err, converged: bool) -> None:
+        now = time.monotonic()
+        if not self.enabled or (now - self.last < 0.1 and not converged):
+            return
+        self.last = now
+        width = 30
+        done = int(width * g / g_max)
+        worst = max(abs(float(e)) for e in err) if len(err) else float("nan")
+        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] generation {g}/{g_max} "
+                         f"largest |error| {worst:8.3f}")
+        sys.stderr.flush()
+
+    def end(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _cmd_train(args) -> int:
+    from .learn import train
+
+    if args.resume:
+        if args.config or any(getattr(args, n) is not None for n in TRAIN_FIELDS) or args.out:
+            raise BadInput("--resume continues a run with its saved config: give no other "
+                           "settings with it")
+        run_dir, config, resume = Path(args.resume), None, True
+    else:
+        config = _config_from_args(args)
+        run_dir, resume = Path(args.out) if args.out else _default_out(config), False
+    bar = _Bar(sys.stderr.isatty() and not args.quiet)
+    try:
+        result = train(config, run_dir, resume=resume, progress=bar)
+    except KeyboardInterrupt:
+        bar.end()
+        print(f"onearm: stopped; every completed generation is recorded in {run_dir}: "
+              f"continue with onearm train --resume {run_dir}", file=sys.stderr)
+        return 130
+    bar.end()
+    return _print_result(result)
+
+
+def _print_result(result) -> int:
+    cols = "  ".join(f"servo{k + 1} {a:.3f} deg" for k, a in enumerate(result.angles_deg))
+    errs = "  ".join(f"{e:.3f}" for e in result.error)
+    if result.status == "converged":
+        print(f"trained in {result.generations} generations ({result.trials} strokes): {cols}; "
+              f"error {errs}")
+        print(f"network saved to {result.run_dir / 'network.json'}; "
+              f"report: onearm report {result.run_dir}")
+        return 0
+    print(f"not converged after {result.generations} generations: {cols}; error {errs}")
+    print(f"all records kept in {result.run_dir}; try a larger --max-generations or --lr, "
+          "or a larger --tolerance")
+    return 3
+
+
+def _cmd_report(args) -> int:
+    from .report import report
+
+    print(report(args.run_dir, plots=not args.no_plots), end="")
+    return 0
+
+
+COMMANDS = {"train": _cmd_train, "report": _cmd_report}
+
+
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in argv
+    try:
+        args = parser().parse_args(argv)
+        previous = signal.signal(signal.SIGTERM, _sigterm)
+        try:
+            return COMMANDS[args.command](args)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print("onearm: stopped; the records are complete up to the last generation: resume "
+              "with onearm train --resume DIR", file=sys.stderr)
+        return 130
+    except OnearmError as exc:
+        if debug:
+            raise
+        print(f"onearm: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+
+
+def entry() -> None:
+    sys.exit(main())

@@ -1,0 +1,176 @@
+"""The generation loop of section 2.3 and its flow chart. Returns records, prints nothing.
+
+generation 1 -> input value (seeded, recorded) -> feedforward -> denormalize -> the robot
+performs the stroke -> the task's error -> within tolerance on every output? save the
+network and stop : dLoss/dy -> backpropagation -> optimizer step -> next generation.
+
+Every generation reaches the disk (see :mod:`onearm.runlog`) before the next one starts;
+``train(..., resume=True)`` continues from the last completed generation and, with the
+same seed, ends exactly as an uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import __version__
+from .angles import AngleMap
+from .config import RunConfig
+from .errors import BadInput
+from .network import Network
+from .optim import make_optimizer
+from .robots.base import Outcome, Robot
+from .runlog import RunLog
+from .tasks import Task
+
+BASE_COLUMNS = ["generation", "servo1_deg", "servo2_deg"]
+TAIL_COLUMNS = ["loss", "lr", "input", "trials", "command1_deg", "command2_deg", "time_s"]
+
+#: progress(generation, max_generations, error, converged)
+Progress = Callable[[int, int, np.ndarray, bool], None]
+
+
+@dataclass
+class Result:
+    """How a run ended."""
+
+    status: str
+    """``converged``, ``not_converged`` (max generations reached) or ``stopped``."""
+    generations: int
+    trials: int
+    error: list[float]
+    angles_deg: list[float]
+    run_dir: Path
+    network: Network | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"status": self.status, "generations": self.generations, "trials": self.trials,
+                "error": self.error, "angles_deg": self.angles_deg,
+                "onearm_version": __version__}
+
+
+def columns_for(task: Task) -> list[str]:
+    return BASE_COLUMNS + list(task.error_columns) + TAIL_COLUMNS + list(task.extra_columns)
+
+
+def build(config: RunConfig) -> tuple[AngleMap, Robot, Task]:
+    """The angle map, robot and task a config asks for."""
+    from .factory import make_angle_map, make_robot, make_task
+
+    robot = make_robot(config)
+    try:
+        amap = make_angle_map(config, robot)
+        return amap, robot, make_task(config, amap, robot)
+    except BaseException:
+        robot.close()
+        raise
+
+
+def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
+          progress: Progress | None = None, parts: tuple[AngleMap, Robot, Task] | None = None
+          ) -> Result:
+    """Run (or resume) the generation loop, writing every generation to ``run_dir``.
+
+    ``parts`` injects an (angle map, robot, task) triple; by default they are built from
+    the config, and the robot is closed (at rest, released) however the loop ends.
+    """
+    run_dir = Path(run_dir)
+    if resume:
+        log, info = RunLog.resume(run_dir)
+        config = info.config
+        if log is None:  # already ended
+            r = info.result
+            return Result(r["status"], r["generations"], r["trials"], r["error"],
+                          r["angles_deg"], run_dir)
+        state, start = info.state, info.completed + 1
+    else:
+        config.validate()
+        log, state, start = None, None, 1
+    owned = parts is None
+    amap, robot, task = build(config) if owned else parts
+    try:
+        if log is None:
+            log = RunLog.create(run_dir, config, columns_for(task))
+        with log:
+            return _loop(config, amap, robot, task, log, state, start, progress)
+    finally:
+        if owned:
+            robot.close()
+
+
+def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunLog,
+          state: dict[str, Any] | None, start: int, progress: Progress | None) -> Result:
+    rng = np.random.default_rng(config.seed)
+    net = Network.random(config.hidden, rng, n_in=1, n_out=robot.n_servos)
+    x = config.input_value if config.input_value is not None else float(rng.uniform(0.0, 1.0))
+    opt = make_optimizer(config.optimizer, config.lr, config.schedule, config.decay,
+                         config.step_every, momentum=config.momentum)
+    trials = 0
+    if state is not None:
+        net.set_params(np.asarray(state["params"], dtype=float))
+        opt.set_state(state["optimizer"])
+        rng.bit_generator.state = state["rng"]
+        robot.set_state(state["robot"])
+        task.set_state(state["task"])
+        trials, x = state["trials"], state["input"]
+
+    strokes: list[tuple[str, Outcome]] = []
+
+    def perform(y: np.ndarray, kind: str) -> Outcome:
+        nonlocal trials
+        trials += 1
+        outcome = robot.perform(amap.denormalize(y))
+        strokes.append((kind, outcome))
+        return outcome
+
+    t0 = time.perf_counter()
+    g = start - 1
+    err = np.full(len(task.error_columns), np.nan)
+    angles = np.full(robot.n_servos, np.nan)
+    for g in range(start, config.max_generations + 1):
+        strokes.clear()
+        used = net.to_dict()
+        y = net.forward(x)
+        outcome = perform(y, "main")
+        angles = np.asarray(outcome.angles_deg, dtype=float)
+        err = task.error(outcome)
+        loss = task.loss(err)
+        converged = task.converged(err)
+        lr = opt.schedule.lr(g)
+        if not converged:
+            grad_y = task.output_gradient(y, outcome, err, lambda yp: perform(yp, "probe"), rng)
+            opt.schedule.observe(loss)
+            opt.step(net, x, grad_y, g)
+            if not np.all(np.isfinite(net.get_params())):
+                raise BadInput(f"learning rate {config.lr!r} made the network diverge at "
+                               f"generation {g}: give a smaller --lr")
+        command = amap.denormalize(y)
+        row = {"generation": g, "servo1_deg": float(angles[0]), "servo2_deg": float(angles[1]),
+               **{c: float(v) for c, v in zip(task.error_columns, err)},
+               "loss": loss, "lr": lr, "input": float(x), "trials": trials,
+               "command1_deg": float(command[0]), "command2_deg": float(command[1]),
+               "time_s": time.perf_counter() - t0, **task.row(outcome)}
+        record = {"generation": g, "network": used,
+                  "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
+                               "trace": o.trace} for k, o in strokes if o.trace is not None],
+                  "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
+                            "rng": rng.bit_generator.state, "robot": robot.get_state(),
+                            "task": task.get_state(), "trials": trials, "input": x}}
+        log.append(row, record)
+        if progress is not None:
+            progress(g, config.max_generations, err, converged)
+        if converged:
+            trained = Network.from_dict(used)
+            log.save_trained(trained.to_json())
+            result = Result("converged", g, trials, err.tolist(), angles.tolist(), log.folder,
+                            trained)
+            log.write_result(result.to_dict())
+            return result
+    result = Result("not_converged", g, trials, err.tolist(), angles.tolist(), log.folder, net)
+    log.write_result(result.to_dict())
+    return result

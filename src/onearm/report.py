@@ -1,0 +1,107 @@
+"""Reports made from a run directory alone: the paper's generation table and figures."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from .errors import BadInput
+from .runlog import CONFIG, RESULT, read_rows
+
+#: The generations Tables 3 and 4 of the paper show (plus the last one).
+PAPER_ROWS = (1, 2, 3, 4, 5, 10, 15, 20, 30, 50, 75, 100)
+
+_TITLES = {"servo1_deg": "Servo 1 (°)", "servo2_deg": "Servo 2 (°)",
+           "error1_deg": "Error 1 (°)", "error2_deg": "Error 2 (°)"}
+
+
+def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | None]:
+    """(config.json contents, generations.csv rows, result.json or None)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise BadInput(f"{str(run_dir)!r} is not a directory: give a run directory")
+    try:
+        meta = json.loads((run_dir / CONFIG).read_text())
+    except FileNotFoundError:
+        raise BadInput(f"{str(run_dir)!r} holds no config.json: not an onearm run") from None
+    except (OSError, json.JSONDecodeError):
+        raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt") from None
+    rows = read_rows(run_dir)
+    result = None
+    if (run_dir / RESULT).exists():
+        try:
+            result = json.loads((run_dir / RESULT).read_text())
+        except (OSError, json.JSONDecodeError):
+            result = None
+    return meta, rows, result
+
+
+def table_columns(meta: dict) -> list[str]:
+    cols = meta["columns"]
+    i = cols.index("loss")
+    return cols[:i]
+
+
+def _cell(v: str) -> str:
+    if v == "":
+        return ""
+    try:
+        x = float(v)
+    except ValueError:
+        return v
+    return f"{x:.3f}" if not x.is_integer() or abs(x) < 1e6 else v
+
+
+def generation_table(meta: dict, rows: list[dict[str, str]]) -> str:
+    """Markdown table of the paper's rows (1-5, 10, 15, 20, 30, 50, 75, 100, last)."""
+    if not rows:
+        return "(no generation completed yet)\n"
+    last = int(rows[-1]["generation"])
+    wanted = [g for g in PAPER_ROWS if g < last] + [last]
+    by_gen = {int(r["generation"]): r for r in rows}
+    cols = table_columns(meta)
+    head = ["Generation"] + [_TITLES.get(c, c) for c in cols[1:]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for g in wanted:
+        r = by_gen[g]
+        lines.append("| " + " | ".join([str(g)] + [_cell(r[c]) for c in cols[1:]]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summary(meta: dict, rows: list[dict[str, str]], result: dict | None) -> str:
+    c = meta["config"]
+    head = (f"run: robot {c['robot']}, task {c['task']}, hidden {c['hidden']}, lr {c['lr']}, "
+            f"tolerance {c['tolerance']}, optimizer {c['optimizer']}, schedule {c['schedule']}, "
+            f"angle range {c['angle_range']}, seed {c['seed']}")
+    if c["task"] == "target":
+        head += f", target {c['target'][0]:g} {c['target'][1]:g} deg"
+    if result is None:
+        end = f"in progress or interrupted after {len(rows)} generations (resumable)"
+    elif result["status"] == "converged":
+        end = f"trained in {result['generations']} generations ({result['trials']} strokes)"
+    else:
+        end = f"{result['status'].replace('_', ' ')} after {result['generations']} generations"
+    return head + "\n" + end + "\n"
+
+
+def report(run_dir: str | Path, plots: bool = True) -> str:
+    """The text report; with ``plots``, also writes DIR/report/*.png and table.md."""
+    run_dir = Path(run_dir)
+    meta, rows, result = load_run(run_dir)
+    text = summary(meta, rows, result) + "\n" + generation_table(meta, rows)
+    if plots and rows:
+        from .plots import write_figures
+
+        out = run_dir / "report"
+        out.mkdir(exist_ok=True)
+        from .runlog import atomic_write
+
+        atomic_write(out / "table.md", text)
+        paths = write_figures(meta, rows, out)
+        text += "\nfigures: " + ", ".join(str(p) for p in paths) + "\n"
+    return text
+
+
+def floats(rows: list[dict[str, str]], col: str) -> list[float]:
+    return [float(r[col]) if r.get(col, "") != "" else math.nan for r in rows]

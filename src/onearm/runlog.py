@@ -1,0 +1,237 @@
+"""The run directory: config, per-generation records, network snapshots, resume.
+
+Layout of a run directory::
+
+    config.json       the whole RunConfig plus the onearm version (written once)
+    generations.csv   one row per generation: generation, servo1_deg, servo2_deg,
+                      <task error columns>, loss, lr, input, trials, <task columns>
+    networks.jsonl    one JSON line per generation: the network that produced it and the
+                      learner's state after its update (network, optimizer, generator,
+                      robot, task) -- the source of truth for --resume
+    network.json      the trained network (only when the run converged)
+    result.json       how the run ended (converged / not_converged / stopped)
+
+A generation is *complete* when its networks.jsonl line is; its CSV row is written and
+fsynced just before. Whatever instant a run is killed at, the records hold every completed
+generation, and :meth:`RunLog.resume` drops at most the one half-written generation.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .config import RunConfig
+from .errors import BadInput
+
+CONFIG = "config.json"
+CSV = "generations.csv"
+NETS = "networks.jsonl"
+TRAINED = "network.json"
+RESULT = "result.json"
+LOCK = ".lock"
+
+
+def atomic_write(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temp file in the same folder, fsync, rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def fmt(v: Any) -> str:
+    """CSV cell: floats written with repr so they read back exactly; NaN as empty."""
+    if isinstance(v, float):
+        return "" if v != v else repr(v)
+    return str(v)
+
+
+@dataclass
+class Resumed:
+    """What :meth:`RunLog.resume` recovered."""
+
+    config: RunConfig
+    completed: int
+    """Number of completed generations."""
+    state: dict[str, Any] | None
+    """Learner state after the last completed generation (None if there is none)."""
+    result: dict[str, Any] | None
+    """result.json, if the run had already ended."""
+
+
+class RunLog:
+    """Append-only writer of one run's records. Use :meth:`create` or :meth:`resume`."""
+
+    def __init__(self, folder: Path, columns: list[str]):
+        self.folder = folder
+        self.columns = columns
+        self._lock = open(folder / LOCK, "a")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            raise BadInput(f"run directory {str(folder)!r} is in use by another onearm "
+                           "process: wait for it or stop it first") from None
+        self._csv = open(folder / CSV, "a", encoding="utf-8", newline="")
+        self._nets = open(folder / NETS, "a", encoding="utf-8")
+
+    # -- opening ----------------------------------------------------------------------
+    @classmethod
+    def create(cls, folder: str | Path, config: RunConfig, columns: list[str]) -> "RunLog":
+        """Start a new run in ``folder``, which must not exist or be empty."""
+        folder = Path(folder)
+        if folder.exists():
+            if not folder.is_dir():
+                raise BadInput(f"output {str(folder)!r} is a file: give a directory with --out")
+            if any(folder.iterdir()):
+                what = "holds a run" if (folder / CONFIG).exists() else "is not empty"
+                raise BadInput(f"output directory {str(folder)!r} already {what}: "
+                               f"use --resume {folder} to continue it, or give a new --out")
+        folder.mkdir(parents=True, exist_ok=True)
+        atomic_write(folder / CONFIG, json.dumps(
+            {"onearm_version": __version__, "columns": columns, "config": config.to_dict()},
+            indent=2) + "\n")
+        log = cls(folder, columns)
+        log._write_csv_line(columns)
+        return log
+
+    @classmethod
+    def resume(cls, folder: str | Path) -> tuple["RunLog | None", Resumed]:
+        """Reopen a run. Returns (None, info) if it had already ended."""
+        from .config import load_json_config
+
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise BadInput(f"--resume {str(folder)!r}: no such run directory")
+        config = load_json_config(folder / CONFIG)
+        columns = json.loads((folder / CONFIG).read_text())["columns"]
+        result = None
+        if (folder / RESULT).exists():
+            try:
+                result = json.loads((folder / RESULT).read_text())
+            except (OSError, json.JSONDecodeError):
+                raise BadInput(f"{str(folder / RESULT)!r} is corrupt: delete it to resume "
+                               "the run") from None
+            if result.get("status") in ("converged", "not_converged"):
+                states = _complete_lines(folder / NETS)
+                return None, Resumed(config, len(states), None, result)
+        states = _complete_lines(folder / NETS)
+        _repair(folder, columns, states)
+        log = cls(folder, columns)
+        state = states[-1]["after"] if states else None
+        if states and states[-1]["generation"] != len(states):
+            raise BadInput(f"{str(folder / NETS)!r} is out of order: the run's records were "
+                           "edited; start a new run")
+        return log, Resumed(config, len(states), state, result)
+
+    # -- writing ----------------------------------------------------------------------
+    def append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
+        """Write one generation: its CSV row, then its networks.jsonl line; each reaches
+        the disk (flush + fsync) before this returns."""
+        self._write_csv_line([fmt(row.get(c, "")) for c in self.columns])
+        self._nets.write(json.dumps(record, separators=(",", ":")) + "\n")
+        self._nets.flush()
+        os.fsync(self._nets.fileno())
+
+    def _write_csv_line(self, cells: list[str]) -> None:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(cells)
+        self._csv.write(buf.getvalue())
+        self._csv.flush()
+        os.fsync(self._csv.fileno())
+
+    def save_trained(self, network_json: str) -> Path:
+        atomic_write(self.folder / TRAINED, network_json)
+        return self.folder / TRAINED
+
+    def write_result(self, result: dict[str, Any]) -> None:
+        atomic_write(self.folder / RESULT, json.dumps(result, indent=2) + "\n")
+
+    def close(self) -> None:
+        for f in (self._csv, self._nets, self._lock):
+            if not f.closed:
+                f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _complete_lines(path: Path) -> list[dict[str, Any]]:
+    """Every complete, parseable line of networks.jsonl (a torn last line is dropped)."""
+    if not path.exists():
+        return []
+    out = []
+    with open(path, "rb") as f:
+        for raw in f:
+            if not raw.endswith(b"\n"):
+                break  # torn by a kill mid-write
+            try:
+                out.append(json.loads(raw))
+            except json.JSONDecodeError:
+                raise BadInput(f"{str(path)!r} has a corrupt line {len(out) + 1}: the run's "
+                               "records were damaged; start a new run") from None
+    return out
+
+
+def _repair(folder: Path, columns: list[str], states: list[dict[str, Any]]) -> None:
+    """Cut the records back to the completed generations (atomically)."""
+    n = len(states)
+    nets = folder / NETS
+    if nets.exists():
+        lines = nets.read_bytes().splitlines(keepends=True)
+        if len(lines) != n or (lines and not lines[-1].endswith(b"\n")):
+            atomic_write(nets, b"".join(lines[:n]).decode())
+    rows = read_rows(folder)
+    if len(rows) != n:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(columns)
+        for r in rows[:n]:
+            w.writerow([r.get(c, "") for c in columns])
+        atomic_write(folder / CSV, buf.getvalue())
+
+
+def read_rows(folder: str | Path) -> list[dict[str, str]]:
+    """generations.csv as dicts of strings; a torn last row is dropped."""
+    path = Path(folder) / CSV
+    if not path.exists():
+        raise BadInput(f"{str(path)!r} is missing: not an onearm run directory")
+    text = path.read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    rows = list(csv.DictReader(io.StringIO(text)))
+    return rows
