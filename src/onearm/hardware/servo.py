@@ -1,0 +1,205 @@
+"""Calibrated, limited, rate-limited hobby servos on a :class:`~onearm.hardware.pwm.PWMOutput`.
+
+Angles (degrees) are the *joint* angles the learner commands. The servo horn angle is
+``offset_deg + angle_deg`` (``direction = +1``) or ``180 - (offset_deg + angle_deg)``
+(``direction = -1``, a servo mounted mirrored), and the pulse is linear in the horn angle
+from ``pulse_us_at_0`` to ``pulse_us_at_180``.
+
+Safety: whatever is requested, no pulse outside the limits reaches the pin. Angles are
+clamped to ``[min_deg, max_deg]``, then the pulse is clamped to the pulses of those two
+limits as a last guard; a non-finite request holds the last safe angle (the rest angle
+before the first move); a non-number raises :class:`~onearm.errors.BadInput`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..errors import BadInput
+from . import SystemClock
+from .pwm import PWMOutput
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """One servo's calibration and limits (see ``examples/pi.toml``).
+
+    Attributes:
+        pulse_us_at_0: pulse width at horn angle 0°, µs (about 500).
+        pulse_us_at_180: pulse width at horn angle 180°, µs (about 2500).
+        direction: +1, or -1 for a servo mounted mirrored.
+        offset_deg: horn angle at joint angle 0°, degrees.
+        min_deg, max_deg: mechanical limits of the joint angle, degrees.
+        rest_deg: joint angle of the rest pose, degrees (inside the limits).
+        max_speed_dps: fastest move, °/s (the servo does about 600 °/s unloaded).
+        channel: PWM channel (sysfs: 0 = GPIO18, 1 = GPIO19; PCA9685: 0..15).
+    """
+
+    pulse_us_at_0: float = 500.0
+    pulse_us_at_180: float = 2500.0
+    direction: int = 1
+    offset_deg: float = 0.0
+    min_deg: float = 0.0
+    max_deg: float = 180.0
+    rest_deg: float = 90.0
+    max_speed_dps: float = 300.0
+    channel: int = 0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise BadInput(f"servo {f.name} = {v!r} is not a finite number: fix it in the "
+                               "[servo.*] table of the config")
+        for name in ("pulse_us_at_0", "pulse_us_at_180"):
+            v = getattr(self, name)
+            if not 300 <= v <= 2700:
+                raise BadInput(f"servo {name} = {v} us is outside 300..2700 us: hobby servos "
+                               "take about 500..2500 us; calibrate with onearm calibrate")
+        if self.pulse_us_at_0 == self.pulse_us_at_180:
+            raise BadInput("servo pulse_us_at_0 equals pulse_us_at_180: give two different "
+                           "pulse widths")
+        if self.direction not in (1, -1):
+            raise BadInput(f"servo direction = {self.direction} is invalid: give 1 or -1")
+        if not self.min_deg < self.max_deg:
+            raise BadInput(f"servo limits {self.min_deg}..{self.max_deg} deg are invalid: "
+                           "give min_deg < max_deg")
+        lo, hi = sorted((self.horn_deg(self.min_deg), self.horn_deg(self.max_deg)))
+        if lo < -1e-9 or hi > 180 + 1e-9:
+            raise BadInput(f"servo limits {self.min_deg}..{self.max_deg} deg with offset "
+                           f"{self.offset_deg} deg reach horn angles {lo:g}..{hi:g} deg, "
+                           "outside the servo's 0..180 deg: narrow the limits")
+        if not self.min_deg <= self.rest_deg <= self.max_deg:
+            raise BadInput(f"servo rest_deg = {self.rest_deg} is outside its limits "
+                           f"{self.min_deg}..{self.max_deg} deg: move it inside")
+        if not 1 <= self.max_speed_dps <= 2000:
+            raise BadInput(f"servo max_speed_dps = {self.max_speed_dps} is invalid: give "
+                           "1..2000 deg/s (the servo does about 600)")
+
+    def horn_deg(self, angle_deg: float) -> float:
+        h = self.offset_deg + angle_deg
+        return h if self.direction == 1 else 180.0 - h
+
+    def pulse_us(self, angle_deg: float) -> float:
+        """Pulse for a joint angle (no clamping), µs."""
+        return self.pulse_us_at_0 + (self.pulse_us_at_180 - self.pulse_us_at_0) * \
+            self.horn_deg(angle_deg) / 180.0
+
+    @property
+    def pulse_range_us(self) -> tuple[float, float]:
+        """Lowest and highest pulse the limits allow, µs."""
+        a, b = self.pulse_us(self.min_deg), self.pulse_us(self.max_deg)
+        return min(a, b), max(a, b)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], name: str = "servo") -> "ServoConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise BadInput(f"[servo.{name}] has unknown field(s) {', '.join(sorted(unknown))}:"
+                           f" use {', '.join(sorted(known))}")
+        return cls(**d)
+
+
+def load_servo_configs(path: str | Path) -> list[ServoConfig]:
+    """Read ``[servo.shoulder]`` and ``[servo.elbow]`` from a TOML file, in that order."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise BadInput(f"config {path} not found: give a path like examples/pi.toml") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInput(f"config {path} is not valid TOML: {exc}") from None
+    return servo_configs_from(data)
+
+
+def servo_configs_from(data: dict[str, Any]) -> list[ServoConfig]:
+    servos = data.get("servo", {})
+    out = []
+    for name in ("shoulder", "elbow"):
+        if name not in servos:
+            raise BadInput(f"config has no [servo.{name}] table: add one (see "
+                           "examples/pi.toml)")
+        out.append(ServoConfig.from_dict(servos[name], name))
+    return out
+
+
+def _as_angle(angle_deg: Any, who: str) -> float:
+    if isinstance(angle_deg, (str, bytes, bool)) or angle_deg is None:
+        raise BadInput(f"{who}: angle {angle_deg!r} is not a number: give degrees")
+    try:
+        return float(angle_deg)
+    except (TypeError, ValueError, OverflowError):
+        raise BadInput(f"{who}: angle {angle_deg!r} is not a number: give degrees") from None
+
+
+class Servo:
+    """A servo on ``pwm`` with ``config``; tracks the angle last sent, degrees.
+
+    Args:
+        pwm: a :class:`~onearm.hardware.pwm.PWMOutput`.
+        config: calibration and limits.
+        clock: ``now()``/``sleep(dt_s)``; a fake clock in tests and emulation.
+        name: for messages.
+    """
+
+    def __init__(self, pwm: PWMOutput, config: ServoConfig, clock=None, name: str = "servo"):
+        self.pwm, self.config, self.name = pwm, config, name
+        self.clock = clock or SystemClock()
+        self.angle_deg: float | None = None  # last safe angle sent; None: unknown (limp)
+
+    def safe_angle(self, angle_deg: Any) -> float:
+        """The angle that will actually be sent for a request, degrees."""
+        a = _as_angle(angle_deg, self.name)
+        if not math.isfinite(a):
+            return self.angle_deg if self.angle_deg is not None else self.config.rest_deg
+        return min(max(a, self.config.min_deg), self.config.max_deg)
+
+    def write(self, angle_deg: Any) -> float:
+        """Send the pulse for ``angle_deg`` now (clamped, no rate limit); return the angle."""
+        a = self.safe_angle(angle_deg)
+        lo, hi = self.config.pulse_range_us
+        p = self.config.pulse_us(a)
+        p = min(max(p, lo), hi) if math.isfinite(p) else self.config.pulse_us(
+            self.config.rest_deg)
+        self.pwm.set_pulse_us(p)
+        self.angle_deg = a
+        return a
+
+    def move_to(self, angle_deg: Any, step_s: float = 0.02) -> float:
+        """Move at most ``max_speed_dps`` to ``angle_deg``; return the angle reached."""
+        return move_together([self], [angle_deg], step_s)[0]
+
+    def rest(self, step_s: float = 0.02) -> float:
+        return self.move_to(self.config.rest_deg, step_s)
+
+    def release(self) -> None:
+        """No more pulses: the servo goes limp (duty 0, output disabled)."""
+        self.pwm.disable()
+        self.angle_deg = None
+
+
+def move_together(servos: Sequence[Servo], targets_deg: Sequence[Any], step_s: float = 0.02,
+                  on_step=None) -> list[float]:
+    """Move each servo toward its target, each at most its ``max_speed_dps``, one PWM
+    frame (``step_s``, s) per step; ``on_step()`` runs after each step (e.g. to drain the
+    IMU FIFO). A servo whose angle is unknown (after release) jumps to the first step
+    from its rest angle. Returns the angles reached, degrees."""
+    if len(servos) != len(targets_deg):
+        raise BadInput(f"{len(targets_deg)} angles for {len(servos)} servos: give one each")
+    goals = [s.safe_angle(t) for s, t in zip(servos, targets_deg)]
+    start = [s.angle_deg if s.angle_deg is not None else s.config.rest_deg for s in servos]
+    n = max(1, max(math.ceil(abs(g - a) / (s.config.max_speed_dps * step_s) - 1e-9)
+                   for s, g, a in zip(servos, goals, start)))
+    clock = servos[0].clock
+    for k in range(1, n + 1):
+        for s, g, a in zip(servos, goals, start):
+            limit = s.config.max_speed_dps * step_s * k
+            s.write(a + max(-limit, min(limit, g - a)))
+        clock.sleep(step_s)
+        if on_step is not None:
+            on_step()
+    return [s.angle_deg for s in servos]
