@@ -65,6 +65,8 @@ def _add_train(sub) -> None:
                    help="crawl: heading change allowed per stroke, degrees (default 5)")
     p.add_argument("--turn", type=_number, dest="turn_deg",
                    help="turn: required heading change per stroke, degrees")
+    p.add_argument("--init-network", metavar="FILE",
+                   help="start from this saved network.json instead of random weights")
     p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML")
     p.add_argument("--emulate", action="store_true", default=None,
                    help="pi: run the whole Pi stack against emulated devices")
@@ -97,7 +99,7 @@ def parser() -> argparse.ArgumentParser:
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
                 "max_generations", "optimizer", "schedule", "decay", "angle_range",
                 "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
-                "robot_config", "emulate")
+                "init_network", "robot_config", "emulate")
 
 
 def _config_from_args(args) -> Any:

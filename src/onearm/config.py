@@ -85,6 +85,11 @@ class RunConfig:
     turn_deg: float = 30.0
     """``turn``: required heading change per stroke, degrees (counter-clockwise +)."""
 
+    init_network: str | None = None
+    """Path of a saved network.json to start from instead of random weights (e.g. one
+    trained in the simulator, to go on learning on the real robot). The run directory
+    keeps a copy, and its saved config points to that copy."""
+
     robot_config: str | None = None
     """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
 

@@ -11,6 +11,7 @@ same seed, ends exactly as an uninterrupted run would.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,10 +23,13 @@ from . import __version__
 from .angles import AngleMap
 from .config import RunConfig
 from .errors import BadInput
-from .network import Network
+from .network import Network, load_network
 from .optim import make_optimizer
 from .robots.base import Outcome, Robot
-from .runlog import RunLog
+from .runlog import RunLog, atomic_write
+
+#: Name of the copy of ``--init-network`` kept in the run directory.
+INIT_NETWORK = "initial_network.json"
 from .tasks import Task
 
 BASE_COLUMNS = ["generation", "servo1_deg", "servo2_deg"]
@@ -80,6 +84,7 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
     the config, and the robot is closed (at rest, released) however the loop ends.
     """
     run_dir = Path(run_dir)
+    init: Network | None = None
     if resume:
         log, info = RunLog.resume(run_dir)
         config = info.config
@@ -91,11 +96,19 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
     else:
         config.validate()
         log, state, start = None, None, 1
+        init_source = config.init_network
+        if config.init_network:
+            init = load_network(config.init_network)
+            config = dataclasses.replace(config, init_network=INIT_NETWORK)
     owned = parts is None
     amap, robot, task = build(config) if owned else parts
     try:
         if log is None:
+            if init is not None:
+                _check_sizes(init, config, robot, init_source)
             log = RunLog.create(run_dir, config, columns_for(task))
+            if init is not None:
+                atomic_write(log.folder / INIT_NETWORK, init.to_json())
         with log:
             return _loop(config, amap, robot, task, log, state, start, progress)
     finally:
@@ -103,11 +116,21 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
             robot.close()
 
 
+def _check_sizes(net: Network, config: RunConfig, robot: Robot, source: str) -> None:
+    want = (1, config.hidden, robot.n_servos)
+    if net.sizes != want:
+        raise BadInput(f"network {source!r} has sizes {list(net.sizes)}, this run needs "
+                       f"{list(want)}: give --hidden {net.sizes[1]} or another network")
+
+
 def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunLog,
           state: dict[str, Any] | None, start: int, progress: Progress | None) -> Result:
     rng = np.random.default_rng(config.seed)
     net = Network.random(config.hidden, rng, n_in=1, n_out=robot.n_servos)
     x = config.input_value if config.input_value is not None else float(rng.uniform(0.0, 1.0))
+    if config.init_network:
+        net = load_network(log.folder / config.init_network)
+        _check_sizes(net, config, robot, config.init_network)
     opt = make_optimizer(config.optimizer, config.lr, config.schedule, config.decay,
                          config.step_every, momentum=config.momentum)
     trials = 0

@@ -159,3 +159,18 @@ class Network:
 
 def is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def load_network(path) -> Network:
+    """Read and validate a network.json; errors name the file and what is wrong."""
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise BadInput(f"network file {str(p)!r} does not exist: check the path") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"network file {str(p)!r} cannot be read ({exc.__class__.__name__}): "
+                       "give a network.json written by onearm") from None
+    return Network.from_json(text, source=f"network file {str(p)!r}")

@@ -18,11 +18,13 @@ generation, and :meth:`RunLog.resume` drops at most the one half-written generat
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import fcntl
 import io
 import json
 import os
+import signal
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -158,7 +160,12 @@ class RunLog:
     # -- writing ----------------------------------------------------------------------
     def append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
         """Write one generation: its CSV row, then its networks.jsonl line; each reaches
-        the disk (flush + fsync) before this returns."""
+        the disk (flush + fsync) before this returns. Ctrl-C and SIGTERM are held off
+        while the two are written, so a stop never leaves a generation half-recorded."""
+        with _signals_deferred():
+            self._append(row, record)
+
+    def _append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
         self._write_csv_line([fmt(row.get(c, "")) for c in self.columns])
         self._nets.write(json.dumps(record, separators=(",", ":")) + "\n")
         self._nets.flush()
@@ -190,6 +197,21 @@ class RunLog:
         self.close()
 
 
+@contextlib.contextmanager
+def _signals_deferred():
+    """Block SIGINT and SIGTERM in this thread; pending ones are delivered on exit."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _complete_lines(path: Path) -> list[dict[str, Any]]:
     """Every complete, parseable line of networks.jsonl (a torn last line is dropped)."""
     if not path.exists():
@@ -216,7 +238,8 @@ def _repair(folder: Path, columns: list[str], states: list[dict[str, Any]]) -> N
         if len(lines) != n or (lines and not lines[-1].endswith(b"\n")):
             atomic_write(nets, b"".join(lines[:n]).decode())
     rows = read_rows(folder)
-    if len(rows) != n:
+    raw = (folder / CSV).read_bytes()
+    if len(rows) != n or not raw.endswith(b"\n"):
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(columns)

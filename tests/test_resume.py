@@ -1,0 +1,97 @@
+"""Resume after a real kill -9 of a training process."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from onearm.runlog import read_rows
+
+ARGS = ["train", "--hidden", "3", "--lr", "0.5", "--tolerance", "0.001", "--target", "60", "150",
+        "--seed", "11", "--max-generations", "1500", "--quiet"]
+
+
+def cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "onearm", *args], capture_output=True,
+                          text=True, timeout=300, **kw)
+
+
+def strip(rows):
+    return [{k: v for k, v in r.items() if k != "time_s"} for r in rows]
+
+
+def lines(path):
+    return [json.loads(l) for l in path.read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ref") / "run"
+    p = cli(*ARGS, "--out", str(d))
+    assert p.returncode in (0, 3), p.stderr
+    return d
+
+
+def kill_after(run_dir, min_rows):
+    proc = subprocess.Popen([sys.executable, "-m", "onearm", *ARGS, "--out", str(run_dir)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    csv = run_dir / "generations.csv"
+    while time.monotonic() < deadline:
+        if csv.exists() and csv.read_text().count("\n") > min_rows:
+            break
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+
+@pytest.mark.parametrize("min_rows", [3, 40, 200])
+def test_kill_9_then_resume_equals_uninterrupted_run(tmp_path, reference, min_rows):
+    d = tmp_path / "run"
+    kill_after(d, min_rows)
+    # the killed run's records are readable: every completed generation is there
+    rows = read_rows(d)
+    assert len(rows) >= min_rows
+    assert [int(r["generation"]) for r in rows] == list(range(1, len(rows) + 1))
+    p = cli("train", "--resume", str(d), "--quiet")
+    assert p.returncode in (0, 3), p.stderr
+    ref_rows = read_rows(reference)
+    assert strip(read_rows(d)) == strip(ref_rows)  # none lost, none repeated, same values
+    assert lines(d / "networks.jsonl") == lines(reference / "networks.jsonl")
+    assert json.loads((d / "result.json").read_text()) == json.loads((reference / "result.json").read_text())
+    if (reference / "network.json").exists():
+        assert (d / "network.json").read_text() == (reference / "network.json").read_text()
+
+
+def test_resume_of_a_torn_record(tmp_path, reference):
+    """A kill in the middle of a write leaves half a line: it is dropped and redone."""
+    d = tmp_path / "run"
+    kill_after(d, 20)
+    with open(d / "networks.jsonl", "a") as f:
+        f.write('{"generation": 99999, "network": {"trunc')
+    with open(d / "generations.csv", "a") as f:
+        f.write("99999,1.0,2")
+    p = cli("train", "--resume", str(d), "--quiet")
+    assert p.returncode in (0, 3), p.stderr
+    assert strip(read_rows(d)) == strip(read_rows(reference))
+
+
+def test_resume_of_a_finished_run_changes_nothing(tmp_path, reference):
+    import shutil
+
+    d = tmp_path / "done"
+    shutil.copytree(reference, d)
+    before = (d / "generations.csv").read_text()
+    p = cli("train", "--resume", str(d))
+    assert p.returncode in (0, 3)
+    assert (d / "generations.csv").read_text() == before
+
+
+def test_resume_refuses_other_settings(tmp_path, reference):
+    p = cli("train", "--resume", str(reference), "--lr", "0.3")
+    assert p.returncode == 2 and "saved config" in p.stderr
