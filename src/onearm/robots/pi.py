@@ -1,0 +1,464 @@
+"""The real robot on a Raspberry Pi: two servos on PWM outputs and an MPU6050 on I2C.
+
+:class:`PiRobot` performs the same stroke as the simulator (:class:`onearm.gaits.Stroke`:
+rest, swing, plant, pull, lift, settle), records the IMU through its FIFO at an even
+rate during the whole stroke (rest segments at both ends included), and measures the
+stroke with the shared estimator :func:`onearm.estimate.estimate_stroke`. On the real
+robot the ``true_*`` fields of the Outcome are NaN.
+
+Safety: any exception during a stroke (a lost IMU, a bus fault, Ctrl-C) moves the servos
+to rest and releases them before it propagates; :meth:`PiRobot.close` does the same and
+is idempotent; :meth:`PiRobot.safe_run` also turns SIGTERM (``systemctl stop``) into a
+:class:`Terminated` exception so the same safe stop runs.
+
+:meth:`PiRobot.emulated` builds the whole stack against emulated devices (a fake sysfs
+PWM tree and a fake MPU6050 bus) with the MuJoCo simulator as the world; mujoco is only
+imported there, so the Pi install needs no simulator.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import threading
+import tomllib
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .. import gaits
+from ..errors import BadInput, HardwareError, require
+from ..estimate import estimate_stroke
+from ..hardware import SystemClock
+from ..hardware.mpu6050 import MPU6050
+from ..hardware.servo import Servo, ServoConfig, move_together, servo_configs_from
+from .base import NAN, Outcome
+
+STEP_S = 0.02  #: one PWM frame: servo commands and FIFO drains happen this often, s
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (e.g. ``systemctl stop``) inside :meth:`PiRobot.safe_run`. A
+    KeyboardInterrupt so that ``except Exception`` in a caller does not swallow it."""
+
+
+class PiRobot:
+    """Two calibrated servos and an MPU6050 performing one stroke per :meth:`perform`.
+
+    Args:
+        servos: shoulder and elbow :class:`~onearm.hardware.servo.Servo`.
+        imu: a configured :class:`~onearm.hardware.mpu6050.MPU6050`.
+        clock: ``now()``/``sleep(dt_s)``; the servos' clock (wall clock on the Pi).
+        gait: the stroke definition, shared with the simulator.
+        truth: ``truth() -> (x_m, y_m, yaw_rad)`` of the chassis, only in emulation;
+            fills the ``true_*`` fields. None on the real robot (they stay NaN).
+        on_close: called last by :meth:`close` (closes buses, removes temp folders).
+        lost_imu_s: no new IMU sample for this long during a stroke is a lost IMU, s.
+    """
+
+    def __init__(self, servos: Sequence[Servo], imu: MPU6050, clock=None,
+                 gait: gaits.Stroke | None = None,
+                 truth: Callable[[], tuple[float, float, float]] | None = None,
+                 on_close: Callable[[], None] | None = None, lost_imu_s: float = 0.1,
+                 trace: bool = True):
+        if len(servos) != 2:
+            raise BadInput(f"PiRobot needs 2 servos (shoulder, elbow), got {len(servos)}")
+        self.servos = list(servos)
+        self.imu = imu
+        self.clock = clock or servos[0].clock
+        self.gait = gait or gaits.Stroke()
+        self.truth, self._on_close = truth, on_close
+        self.lost_imu_s = max(float(lost_imu_s), 5.0 / imu.sample_rate_hz)
+        self.trace = trace
+        self.n_servos = 2
+        self.limits_deg = np.array([[s.config.min_deg, s.config.max_deg] for s in servos])
+        self.home_deg = np.array([s.config.rest_deg for s in servos])
+        self.speed_dps = min(s.config.max_speed_dps for s in servos)
+        self.state: dict[str, Any] = {}
+        self._closed = False
+
+    # --- building --------------------------------------------------------------------
+
+    @classmethod
+    def from_config(cls, config: str | Path | dict[str, Any], *, bus=None,
+                    pwm_root: str | None = None, clock=None) -> "PiRobot":
+        """The real robot from a TOML file (see ``examples/pi.toml``) or its dict.
+
+        ``bus`` defaults to ``smbus2.SMBus(imu.bus)``; ``pwm_root`` overrides
+        ``[pwm] root``.
+        """
+        data = _load(config)
+        clock = clock or SystemClock()
+        cfgs = servo_configs_from(data)
+        pwm = dict(data.get("pwm", {}))
+        imu_cfg = dict(data.get("imu", {}))
+        closers: list[Callable[[], None]] = []
+        if bus is None:
+            smbus2 = require("smbus2", "pi")
+            bus = smbus2.SMBus(int(imu_cfg.get("bus", 1)))
+            closers.append(bus.close)
+        try:
+            outputs = make_outputs(pwm, cfgs, clock, pwm_root=pwm_root, closers=closers)
+            servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, cfgs,
+                                                               ("shoulder", "elbow"))]
+            imu = make_imu(bus, imu_cfg, clock)
+        except BaseException:
+            for c in reversed(closers):
+                c()
+            raise
+
+        def close_all():
+            for o in outputs:
+                o.close()
+            for c in reversed(closers):
+                c()
+
+        return cls(servos, imu, clock, gait=make_gait(data), on_close=close_all)
+
+    @classmethod
+    def emulated(cls, seed: int = 0, config: str | Path | dict[str, Any] | None = None, *,
+                 pwm_root: str | Path | None = None, xml_path: str | None = None,
+                 bus_faults: Callable[[Any], None] | None = None) -> "PiRobot":
+        """The whole Pi stack against emulated devices, the MuJoCo simulator as the world.
+
+        Args:
+            seed: seeds the sensor noise and bias of the fake MPU6050.
+            config: pi TOML (path or dict); default: calibration matching the simulator
+                (500..2500 us over 0..180 deg, rest at the model's home pose).
+            pwm_root: folder for the fake sysfs tree (a temporary one, removed on close,
+                if None).
+            bus_faults: ``bus_faults(fake_bus)`` called after set-up, to inject faults.
+        """
+        return emulated_pi_robot(seed, config, pwm_root=pwm_root, xml_path=xml_path,
+                                 bus_faults=bus_faults, cls=cls)
+
+    # --- the stroke ------------------------------------------------------------------
+
+    def perform(self, angles_deg) -> Outcome:
+        """One stroke towards ``angles_deg`` (shoulder, elbow; degrees, clamped to the
+        limits; NaN entries mean the home angle). On any exception the servos go to
+        rest and are released before it propagates."""
+        if self._closed:
+            raise BadInput("the Pi robot is closed: make a new one")
+        cmd = self._command(angles_deg)
+        try:
+            return self._stroke(cmd)
+        except BaseException:
+            self.safe_stop()
+            raise
+
+    def _command(self, angles_deg) -> np.ndarray:
+        if isinstance(angles_deg, (str, bytes)):
+            raise BadInput(f"servo angles {angles_deg!r}: give 2 numbers, degrees")
+        try:
+            a = np.asarray(angles_deg, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise BadInput(f"servo angles {angles_deg!r}: give 2 numbers, degrees") from None
+        if a.shape != (2,):
+            raise BadInput(f"servo angles {list(a)}: give 2 angles (shoulder, elbow), degrees")
+        a = np.where(np.isfinite(a), a, self.home_deg)
+        return np.clip(a, self.limits_deg[:, 0], self.limits_deg[:, 1])
+
+    def _stroke(self, cmd: np.ndarray) -> Outcome:
+        clock, imu = self.clock, self.imu
+        acc: list[np.ndarray] = []
+        gyr: list[np.ndarray] = []
+        tr: dict[str, list] = {"time_s": [], "shoulder_deg": [], "elbow_deg": [],
+                               "phase": []}
+        t0 = clock.now()
+        last_sample = [t0]
+        phase = ["rest"]
+        pose0 = self.truth() if self.truth else None
+
+        def on_step():
+            a, g = imu.read_fifo()
+            now = clock.now()
+            if len(a):
+                acc.append(a)
+                gyr.append(g)
+                last_sample[0] = now
+            elif now - last_sample[0] > self.lost_imu_s:
+                raise HardwareError(
+                    f"MPU6050 stopped producing samples ({now - last_sample[0]:.2f} s without"
+                    " one during a stroke): check its power and wiring")
+            if self.trace:
+                tr["time_s"].append(round(now - t0, 6))
+                tr["shoulder_deg"].append(self.servos[0].angle_deg)
+                tr["elbow_deg"].append(self.servos[1].angle_deg)
+                tr["phase"].append(phase[0])
+
+        # the stroke starts from the rest pose, whatever happened before
+        move_together(self.servos, self.home_deg, STEP_S)
+        imu.start_fifo()
+        reached = cmd.copy()
+        for name, target, dur in self.gait.phases(self.home_deg, cmd, self.speed_dps):
+            phase[0] = name
+            start = clock.now()
+            move_together(self.servos, target, STEP_S, on_step)
+            while (left := dur - (clock.now() - start)) > 1e-9:
+                clock.sleep(min(STEP_S, left))
+                on_step()
+            if name == "plant":
+                reached = np.array([s.angle_deg for s in self.servos])
+        imu.stop_fifo()
+        a = np.concatenate(acc) if acc else np.zeros((0, 3))
+        g = np.concatenate(gyr) if gyr else np.zeros((0, 3))
+        try:
+            est = estimate_stroke(a, g, imu.sample_rate_hz, self.gait.rest_start_s,
+                                  self.gait.rest_end_s)
+        except BadInput as exc:
+            raise HardwareError(f"IMU record of the stroke is unusable: {exc}") from exc
+        out = Outcome(angles_deg=reached, dx_cm=est.dx_cm, dy_cm=est.dy_cm,
+                      dheading_deg=est.dheading_deg, duration_s=clock.now() - t0,
+                      trace=dict(tr, imu_hz=imu.sample_rate_hz, imu_samples=len(a))
+                      if self.trace else None)
+        if pose0 is not None:
+            x0, y0, yaw0 = pose0
+            x1, y1, yaw1 = self.truth()
+            c, s = math.cos(yaw0), math.sin(yaw0)
+            out.true_dx_cm = 100 * (c * (x1 - x0) + s * (y1 - y0))
+            out.true_dy_cm = 100 * (-s * (x1 - x0) + c * (y1 - y0))
+            out.true_dheading_deg = math.degrees(math.remainder(yaw1 - yaw0, 2 * math.pi))
+        return out
+
+    # --- safety ----------------------------------------------------------------------
+
+    def safe_stop(self) -> None:
+        """Servos to rest (rate-limited), then released (no pulses). Never raises; a
+        second Ctrl-C during the move to rest skips straight to the release."""
+        try:
+            self.imu.stop_fifo()
+        except Exception:  # noqa: BLE001 - the IMU may be the thing that failed
+            pass
+        try:
+            move_together(self.servos, self.home_deg, STEP_S)
+        except BaseException:  # noqa: BLE001 - release below whatever happened
+            pass
+        for s in self.servos:
+            try:
+                s.release()
+            except BaseException:  # noqa: BLE001
+                pass
+
+    def close(self) -> None:
+        """Rest, release, put the IMU to sleep, close the devices. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self.safe_stop()
+        self.imu.sleep_mode()
+        if self._on_close is not None:
+            self._on_close()
+
+    @contextlib.contextmanager
+    def safe_run(self):
+        """``with robot.safe_run():`` SIGTERM raises :class:`Terminated`; on leaving
+        (normally, by an exception or Ctrl-C) the robot is closed: rest, then released."""
+        previous = None
+        main = threading.current_thread() is threading.main_thread()
+        if main:
+            def on_term(signum, frame):
+                raise Terminated("SIGTERM: stopping safely (servos to rest, released)")
+
+            previous = signal.signal(signal.SIGTERM, on_term)
+        try:
+            yield self
+        finally:
+            try:
+                self.close()
+            finally:
+                if main:
+                    signal.signal(signal.SIGTERM, previous)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- checkpoint ------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        return dict(self.state)
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.state = dict(state)
+
+
+# --- building blocks (also used by onearm calibrate and the hardware check) ------------
+
+
+def _load(config) -> dict[str, Any]:
+    if isinstance(config, dict):
+        return config
+    p = Path(config)
+    try:
+        return tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise BadInput(f"robot config {p} not found: give --robot-config examples/pi.toml "
+                       "or a copy of it") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInput(f"robot config {p} is not valid TOML: {exc}") from None
+
+
+def make_outputs(pwm: dict[str, Any], cfgs: Sequence[ServoConfig], clock, *,
+                 pwm_root=None, closers: list | None = None) -> list:
+    """PWM outputs for the servos from the ``[pwm]`` table."""
+    from ..hardware import pwm as pwm_mod
+
+    backend = pwm.get("backend", "sysfs")
+    closers = closers if closers is not None else []
+    if backend == "sysfs":
+        root = pwm_root or pwm.get("root", "/sys/class/pwm")
+        outs = []
+        for c in cfgs:
+            outs.append(pwm_mod.SysfsPWM(c.channel, chip=int(pwm.get("chip", 0)), root=root,
+                                         sleep=clock.sleep))
+            closers.append(outs[-1].close)
+        return outs
+    if backend == "pca9685":
+        smbus2 = require("smbus2", "pi")
+        bus = smbus2.SMBus(int(pwm.get("bus", 1)))
+        closers.append(bus.close)
+        chip = pwm_mod.PCA9685(bus, int(pwm.get("address", 0x40)),
+                               float(pwm.get("freq_hz", 50.0)), sleep=clock.sleep)
+        closers.append(chip.close)
+        return [chip.channel(c.channel) for c in cfgs]
+    if backend == "gpiozero":
+        pins = pwm.get("pins", [18, 19])
+        outs = [pwm_mod.GpiozeroPWM(int(pins[i])) for i in range(len(cfgs))]
+        closers.extend(o.close for o in outs)
+        return outs
+    raise BadInput(f"[pwm] backend = {backend!r} is unknown: use sysfs, pca9685 or gpiozero")
+
+
+IMU_FIELDS = ("bus", "address", "accel_range_g", "gyro_range_dps", "dlpf", "sample_rate_hz",
+              "retries", "gyro_bias_rads")
+
+
+def make_imu(bus, imu_cfg: dict[str, Any], clock) -> MPU6050:
+    """The MPU6050 from the ``[imu]`` table (``bus`` there is the I2C bus number)."""
+    unknown = set(imu_cfg) - set(IMU_FIELDS)
+    if unknown:
+        raise BadInput(f"[imu] has unknown field(s) {', '.join(sorted(unknown))}: use "
+                       f"{', '.join(IMU_FIELDS)}")
+    kw = {k: imu_cfg[k] for k in ("address", "accel_range_g", "gyro_range_dps", "dlpf",
+                                   "sample_rate_hz", "retries") if k in imu_cfg}
+    imu = MPU6050(bus, sleep=clock.sleep, **kw)
+    if "gyro_bias_rads" in imu_cfg:
+        imu.bias.gyro_rads = np.asarray(imu_cfg["gyro_bias_rads"], dtype=float)
+    return imu
+
+
+def make_gait(data: dict[str, Any]) -> gaits.Stroke:
+    st = data.get("stroke", {})
+    try:
+        return gaits.Stroke(**st)
+    except TypeError:
+        raise BadInput(f"[stroke] fields {sorted(st)}: use rest_start_s, settle_s, "
+                       "rest_end_s, settle_end_s (seconds)") from None
+
+
+# --- emulation: the Pi code path against fake devices, the simulator as the world ------
+
+#: the emulated servos' true pulse map: 500 us at 0 deg, 2500 us at 180 deg
+EMULATED_PULSE_US = (500.0, 2500.0)
+
+
+class EmulatedWorld:
+    """Reads the servo pulses from a fake sysfs tree, drives :class:`SimPhysics` with
+    them, and pushes its true IMU values into a sample source, as emulated time
+    advances (an :class:`~onearm.hardware.fakes.EmulatedClock` listener).
+
+    A channel with no pulse (released) keeps its last target: the sim servo cannot go
+    limp, which is the safe side for a test.
+    """
+
+    def __init__(self, physics, tree, source, channels=(0, 1), accel_bias_mps2=(0, 0, 0)):
+        self.physics, self.tree, self.source = physics, tree, source
+        self.channels = tuple(channels)
+        self.accel_bias = np.asarray(accel_bias_mps2, dtype=float)
+        self.t0_sim = float(physics.data.time)
+        self.t = 0.0
+        self._push(0.0)
+
+    def servo_targets_deg(self) -> np.ndarray:
+        p0, p180 = EMULATED_PULSE_US
+        out = []
+        for ch in self.channels:
+            p = self.tree.pulse_us(ch)
+            out.append((p - p0) / (p180 - p0) * 180.0 if p > 0 else NAN)
+        return np.array(out)
+
+    def _push(self, t: float) -> None:
+        a, g = self.physics.read_imu()
+        self.source.push(t, a + self.accel_bias, g)
+
+    def __call__(self, t_s: float) -> None:
+        ph = self.physics
+        ph.set_targets_deg(self.servo_targets_deg())
+        n = int(math.floor((t_s - self.t) / ph.dt + 1e-9))
+        if n <= 0:
+            return
+
+        def rec(k):
+            self._push(float(ph.data.time) - self.t0_sim)
+
+        ph.advance(n * ph.dt, rec)
+        self.t = float(ph.data.time) - self.t0_sim
+
+    def pose(self) -> tuple[float, float, float]:
+        return self.physics.chassis_pose()
+
+
+def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=None,
+                      bus_faults=None, cls=PiRobot) -> PiRobot:
+    """See :meth:`PiRobot.emulated`. Imports the simulator (``onearm[sim]``)."""
+    from ..hardware.fakes import EmulatedClock, FakeMPU6050Bus, FakePWMTree, StreamSource
+    from ..imu import MPU6050Config, MPU6050Model
+    from .sim import SimPhysics
+
+    physics = SimPhysics(xml_path)
+    data = _load(config) if config is not None else {}
+    if "servo" not in data:
+        lo, hi = physics.limits_deg[:, 0], physics.limits_deg[:, 1]
+        data = dict(data, servo={
+            name: {"channel": i, "pulse_us_at_0": EMULATED_PULSE_US[0],
+                   "pulse_us_at_180": EMULATED_PULSE_US[1], "min_deg": float(lo[i]),
+                   "max_deg": float(hi[i]), "rest_deg": float(physics.home_deg[i]),
+                   "max_speed_dps": physics.servo_speed_dps}
+            for i, name in enumerate(("shoulder", "elbow"))})
+    cfgs = servo_configs_from(data)
+    imu_cfg = {k: v for k, v in data.get("imu", {}).items() if k != "bus"}
+    rate = float(imu_cfg.get("sample_rate_hz", 200.0))
+    rng = np.random.default_rng(seed)
+    model = MPU6050Model(rng, MPU6050Config(sample_hz=rate))
+    tree = FakePWMTree(pwm_root)
+    source = StreamSource()
+    world = EmulatedWorld(physics, tree, source, [c.channel for c in cfgs],
+                          accel_bias_mps2=model.accel_bias_ms2)
+    bus = FakeMPU6050Bus(source, address=int(imu_cfg.get("address", 0x68)),
+                         accel_noise_mps2=model.accel_sigma_ms2,
+                         gyro_noise_rads=model.gyro_sigma_rads,
+                         gyro_bias_rads=model.gyro_bias_rads, rng=rng)
+    clock = EmulatedClock()
+    # pins first (what the servos are told), then physics, then the sensor sampling it
+    clock.listeners += [tree.service, world, bus.advance_to]
+    outputs = make_outputs({"backend": "sysfs"}, cfgs, clock, pwm_root=tree.root)
+    servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, cfgs, ("shoulder", "elbow"))]
+    imu = make_imu(bus, imu_cfg, clock)
+    if bus_faults is not None:
+        bus_faults(bus)
+
+    def close_all():
+        for o in outputs:
+            o.close()
+        tree.service(clock.now())  # record the final (released) pulses
+        tree.cleanup()
+
+    robot = cls(servos, imu, clock, gait=make_gait(data), truth=world.pose,
+                on_close=close_all)
+    robot.devices = {"tree": tree, "bus": bus, "world": world, "clock": clock}
+    return robot
