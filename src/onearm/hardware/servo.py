@@ -46,7 +46,7 @@ class ServoConfig:
     min_deg: float = 0.0
     max_deg: float = 180.0
     rest_deg: float = 90.0
-    max_speed_dps: float = 300.0
+    max_speed_dps: float = 600.0
     channel: int = 0
 
     def __post_init__(self) -> None:
