@@ -1,0 +1,140 @@
+<!--
+onearm: a one-armed crawler. Every number that matters is here, with its source.
+
+Units: SI (m, kg, s, N, rad in the compiled model; the file writes angles in degrees).
+Frames: world z up; chassis x forward, y left. The arm is off-centre (to the right) so
+pulling on it also turns the robot: heading change is a real quantity.
+
+Motion comes only from contact forces: the chassis has a free joint, the rear wheels
+are passive (unpowered, with axle friction), the front rests on a low-friction ball
+caster. The only actuators are the two arm servos.
+
+Servo convention (read by robots/sim.py, documented in docs/simulator.md):
+servo angle (deg, 0..180) = joint angle (deg) + 90, so joint range -90..90 deg is the
+servo's 180 deg travel (paper Table 1). Shoulder joint 0 = upper arm horizontal,
+forward; positive = arm rotates down/back. Elbow joint 0 = forearm in line with the
+upper arm; positive = forearm bends down.
+-->
+<mujoco model="onearm">
+  <compiler angle="degree" autolimits="true"/>
+
+  <!-- 2 ms step: contacts of a ~0.5 kg robot with 1-10 g links stay stable with the
+       implicitfast integrator (checked by tests/test_sim.py still-arm test). -->
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+
+  <default>
+    <!-- Parts collide only with the floor (group 1 contype 1, floor conaffinity 1):
+         the arm may sweep past the bracket without self-collision. -->
+    <geom contype="0" conaffinity="0" condim="3" rgba=".75 .75 .8 1"/>
+    <default class="contact">
+      <geom contype="1" conaffinity="0"/>
+    </default>
+    <default class="servo">
+      <!-- Paper Table 1 servo: 180 deg travel -> joint range -90..90 deg.
+           armature: reflected rotor inertia of a micro-servo gearbox, estimated
+           (rotor ~2e-8 kg m^2 x gear ratio ~100^2); damping: gear/bearing losses. -->
+      <joint type="hinge" axis="0 1 0" range="-90 90" armature="0.0002" damping="0.002"
+             frictionloss="0.001"/>
+      <!-- Paper Table 1: stall torque 1.8 kg cm = 1.8 * 0.0980665 N m = 0.1765 N m.
+           kp: torque saturates at ~5 deg error, like a hobby servo's proportional
+           drive. inheritrange: ctrlrange = the joint range (radians), one source. The 0.10 s/60 deg speed limit is the
+           servo's internal slew, applied in robots/sim.py (MuJoCo position actuators
+           have none). -->
+      <position kp="2.0" dampratio="1.0" forcerange="-0.1765 0.1765" inheritrange="1"/>
+    </default>
+  </default>
+
+  <custom>
+    <!-- Paper Table 1: 0.10 s per 60 deg = 600 deg/s, the servo's no-load slew rate.
+         robots/sim.py moves each servo's internal set-point towards the commanded
+         angle at this rate. -->
+    <numeric name="servo_speed_dps" data="600"/>
+  </custom>
+
+  <worldbody>
+    <light pos="0 0 1.5" dir="0 0 -1" directional="true"/>
+    <!-- Floor: friction 0.01 so each contact takes the part's own coefficient
+         (MuJoCo combines friction by the max of the two geoms). -->
+    <geom name="floor" type="plane" size="5 5 0.1" contype="0" conaffinity="1"
+          friction="0.01 0.005 0.0001" rgba=".9 .9 .85 1"/>
+
+    <!-- Chassis origin: centre of the base plate at axle height (wheel radius). -->
+    <body name="chassis" pos="0 0 0.033">
+      <freejoint name="root"/>
+      <!-- Base plate, acrylic robot-chassis kit plate 16 x 10 cm, ~80 g (kit spec). -->
+      <geom name="plate" type="box" size="0.08 0.05 0.0025" pos="0 0 0.005" mass="0.080"/>
+      <!-- Power bank, 5 V 2.1 A (paper Table 1), ~200 g for a 5000 mAh bank. -->
+      <geom name="powerbank" type="box" size="0.045 0.035 0.011" pos="-0.02 0 0.019"
+            mass="0.200" rgba=".2 .2 .25 1"/>
+      <!-- Raspberry Pi 3 Model B (paper Table 1): 45 g (Raspberry Pi product brief). -->
+      <geom name="pi" type="box" size="0.043 0.028 0.008" pos="-0.015 0 0.038"
+            mass="0.045" rgba=".1 .5 .2 1"/>
+      <!-- 9 V battery for the servos (paper Table 1): ~45 g (alkaline 9 V, datasheet). -->
+      <geom name="battery9v" type="box" size="0.013 0.024 0.0085" pos="0.05 0.025 0.016"
+            mass="0.045" rgba=".6 .4 .1 1"/>
+      <!-- Shoulder servo + bracket at the front right: 45 g (micro servo class 40-55 g). -->
+      <geom name="shoulder_servo" type="box" size="0.010 0.020 0.030" pos="0.085 -0.03 0.040"
+            mass="0.045" rgba=".1 .2 .6 1"/>
+      <!-- MPU6050 breakout, on the Pi, level, axes = chassis axes. -->
+      <site name="imu" pos="-0.015 0 0.048" size="0.005" type="box" rgba="1 0 0 1"/>
+
+      <!-- Passive rear wheels (kit wheels, radius 33 mm, rubber tyre friction 1.0,
+           ~15 g each). frictionloss on the axle: free-running kit wheels stop within
+           a few mm once nobody pushes (and a still arm leaves the robot still). -->
+      <body name="wheel_left" pos="-0.055 0.062 0">
+        <joint name="wheel_left" type="hinge" axis="0 1 0" damping="0.0005" frictionloss="0.002"/>
+        <geom class="contact" type="cylinder" size="0.033 0.0065" zaxis="0 1 0" mass="0.015"
+              friction="1.0 0.005 0.0001" rgba=".15 .15 .15 1"/>
+      </body>
+      <body name="wheel_right" pos="-0.055 -0.062 0">
+        <joint name="wheel_right" type="hinge" axis="0 1 0" damping="0.0005" frictionloss="0.002"/>
+        <geom class="contact" type="cylinder" size="0.033 0.0065" zaxis="0 1 0" mass="0.015"
+              friction="1.0 0.005 0.0001" rgba=".15 .15 .15 1"/>
+      </body>
+      <!-- Front ball caster: a steel ball in a plastic cup, modelled as a sliding sphere
+           with friction 0.15 (rolling-ball caster, effective coefficient, estimated). -->
+      <geom name="caster" class="contact" type="sphere" size="0.012" pos="0.06 0 -0.021"
+            mass="0.008" friction="0.15 0.005 0.0001" rgba=".7 .7 .7 1"/>
+
+      <!-- The arm: shoulder axis at the front, 3 cm right of centre, 9.5 cm above ground. -->
+      <body name="upper_arm" pos="0.095 -0.03 0.062">
+        <joint name="shoulder" class="servo"/>
+        <!-- Servo horn + arm link, 7 cm (estimated, 3D-printed/aluminium bracket 10 g). -->
+        <geom type="capsule" fromto="0 0 0 0.07 0 0" size="0.006" mass="0.010" rgba=".8 .3 .2 1"/>
+        <body name="forearm" pos="0.07 0 0">
+          <joint name="elbow" class="servo"/>
+          <!-- Elbow servo, carried by the arm: 45 g (same micro servo class). -->
+          <geom type="box" size="0.010 0.020 0.010" mass="0.045" rgba=".1 .2 .6 1"/>
+          <!-- Forearm link, 8 cm, 8 g (estimated). -->
+          <geom type="capsule" fromto="0 0 0 0.08 0 0" size="0.005" mass="0.008" rgba=".8 .3 .2 1"/>
+          <!-- Rubber tip: friction 1.2 (rubber on wood/lino, ~1.0-1.5), so the planted
+               tip grips while the wheels roll. -->
+          <geom name="tip" class="contact" type="sphere" size="0.007" pos="0.08 0 0"
+                mass="0.002" friction="1.2 0.01 0.0001" rgba=".1 .1 .1 1"/>
+          <site name="tip" pos="0.08 0 0" size="0.003"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <position name="shoulder" joint="shoulder" class="servo"/>
+    <position name="elbow" joint="elbow" class="servo"/>
+  </actuator>
+
+  <sensor>
+    <!-- MPU6050 as MuJoCo sees it: specific force (includes gravity) and angular
+         velocity in the site frame. Noise, bias, quantization: onearm/imu.py. -->
+    <accelerometer name="accel" site="imu"/>
+    <gyro name="gyro" site="imu"/>
+  </sensor>
+
+  <keyframe>
+    <!-- Home pose: shoulder joint -30 deg (servo 60: upper arm 30 deg above horizontal),
+         elbow joint 0 (servo 90: forearm in line): tip up and clear of the ground.
+         Every stroke starts and ends here (onearm/gaits.py).
+         qpos: chassis xyz, quat wxyz, wheel_left, wheel_right, shoulder, elbow (rad). -->
+    <key name="home" qpos="0 0 0.033 1 0 0 0 0 0 -0.5235987756 0"
+         ctrl="-0.5235987756 0"/>
+  </keyframe>
+</mujoco>

@@ -1,0 +1,127 @@
+"""One stroke's displacement and heading change from IMU samples (sim and Pi alike).
+
+Input: accelerometer (specific force, m/s^2, sensor frame) and gyro (rad/s) samples at a
+known rate covering one stroke, with the robot at rest for ``rest_start_s`` at the start
+and ``rest_end_s`` at the end. Output: dx_cm (forward), dy_cm (left) and dheading_deg
+(counter-clockwise) in the level body frame at the stroke's start. The sensor's axes are
+the body's (x forward, y left, z up), as mounted on the robot.
+
+Method (strapdown with zero-velocity update):
+
+1. Rest at the start gives the gyro bias (mean rate) and the gravity vector as the
+   sensor sees it (mean specific force, which also holds the accel bias).
+2. The gyro, bias removed, is integrated into the rotation from the sensor frame now to
+   the sensor frame at the start (exact exponential map per sample).
+3. Each accel sample is rotated into the start frame and the rest vector subtracted:
+   gravity and (to first order) the accel bias go away, linear acceleration remains.
+4. Integrated once (trapezoid) to velocity, the velocity is forced to zero at rest and
+   its drift over the moving part removed linearly (zero at both ends: ZUPT), then
+   integrated again to position.
+5. Position and the final forward axis are projected onto the level plane (normal to
+   the rest gravity vector): dx, dy along the start forward/left axes; heading change is
+   the angle of the forward axis about "up".
+
+imufusion's AHRS was measured as an alternative for step 2 (``method="imufusion"``);
+see docs/simulator.md for the comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import BadInput
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Displacement in the level body frame at stroke start: cm, cm, deg (CCW +)."""
+
+    dx_cm: float
+    dy_cm: float
+    dheading_deg: float
+
+
+def _rotations(gyro_rads: np.ndarray, dt: float) -> np.ndarray:
+    """R[k] maps sensor frame at sample k to the frame at sample 0 (gyro bias-free)."""
+    n = len(gyro_rads)
+    R = np.empty((n, 3, 3))
+    R[0] = np.eye(3)
+    # midpoint rate between samples, exponential map (Rodrigues)
+    w_mid = 0.5 * (gyro_rads[1:] + gyro_rads[:-1]) * dt
+    th = np.linalg.norm(w_mid, axis=1)
+    for k in range(1, n):
+        w = w_mid[k - 1]
+        t = th[k - 1]
+        K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+        if t < 1e-12:
+            dR = np.eye(3) + K
+        else:
+            dR = np.eye(3) + np.sin(t) / t * K + (1 - np.cos(t)) / t**2 * (K @ K)
+        R[k] = R[k - 1] @ dR
+    return R
+
+
+def _rotations_imufusion(gyro_rads: np.ndarray, accel_ms2: np.ndarray, dt: float) -> np.ndarray:
+    import imufusion
+
+    ahrs = imufusion.Ahrs()
+    # accel gain 0: we want gyro-only orientation during the stroke (the accel sees the
+    # arm's jerks); skip the start-up phase so heading is not held at 0.
+    ahrs.settings = imufusion.Settings(imufusion.CONVENTION_NWU, 0.0, 2000, 0, 0, 0)
+    q = []
+    for w, a in zip(gyro_rads, accel_ms2):
+        ahrs.update_no_magnetometer(np.rad2deg(w), a / 9.80665, dt)
+        q.append(ahrs.quaternion.wxyz)
+    q = np.asarray(q)
+    w, x, y, z = q.T
+    R = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+    return np.einsum("ij,njk->nik", R[0].T, R)
+
+
+def estimate_stroke(accel_ms2, gyro_rads, sample_hz: float, rest_start_s: float,
+                    rest_end_s: float, method: str = "strapdown") -> Estimate:
+    """Estimate one stroke (see module doc). Arrays are ``(n, 3)``; rates in Hz, times s."""
+    a = np.asarray(accel_ms2, dtype=float)
+    w = np.asarray(gyro_rads, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 3 or a.shape != w.shape:
+        raise BadInput(f"IMU samples: give accel and gyro as (n, 3) arrays, got {a.shape}, {w.shape}")
+    dt = 1.0 / float(sample_hz)
+    n = len(a)
+    n0 = max(1, int(round(rest_start_s * sample_hz)))
+    n1 = max(1, int(round(rest_end_s * sample_hz)))
+    if n0 + n1 >= n:
+        raise BadInput(f"IMU samples: {n} samples do not cover rests of {rest_start_s} s + {rest_end_s} s")
+    w = w - w[:n0].mean(axis=0)
+    g0 = a[:n0].mean(axis=0)
+    if method == "strapdown":
+        R = _rotations(w, dt)
+    elif method == "imufusion":
+        R = _rotations_imufusion(w, a, dt)
+    else:
+        raise BadInput(f"estimator method {method!r}: use 'strapdown' or 'imufusion'")
+    lin = np.einsum("nij,nj->ni", R, a) - g0
+    v = np.zeros_like(lin)
+    v[1:] = np.cumsum(0.5 * (lin[1:] + lin[:-1]) * dt, axis=0)
+    # ZUPT: at rest before n0 and after n - n1; remove the drift linearly in between
+    i0, i1 = n0 - 1, n - n1
+    v_moving = v[i0:i1 + 1] - v[i0]
+    ramp = np.linspace(0.0, 1.0, len(v_moving))[:, None]
+    v_moving = v_moving - ramp * v_moving[-1]
+    v = np.zeros_like(v)
+    v[i0:i1 + 1] = v_moving
+    p = np.zeros_like(v)
+    p[1:] = np.cumsum(0.5 * (v[1:] + v[:-1]) * dt, axis=0)
+    up = g0 / np.linalg.norm(g0)
+    fwd = np.array([1.0, 0.0, 0.0]) - up[0] * up
+    fwd /= np.linalg.norm(fwd)
+    left = np.cross(up, fwd)
+    f_end = R[-1] @ np.array([1.0, 0.0, 0.0])
+    f_end = f_end - (f_end @ up) * up
+    dpsi = np.arctan2(np.cross(fwd, f_end) @ up, fwd @ f_end)
+    return Estimate(float(100 * p[-1] @ fwd), float(100 * p[-1] @ left), float(np.rad2deg(dpsi)))

@@ -1,0 +1,112 @@
+"""The MuJoCo robot: still arm stays still, a known stroke crawls, determinism, limits."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from onearm.robots.base import Robot  # noqa: E402
+from onearm.robots.sim import SimPhysics, SimRobot  # noqa: E402
+
+GOOD = (150.0, 165.0)  # a good stroke of the model (see docs/simulator.md)
+
+
+def test_is_a_robot():
+    with SimRobot(seed=0) as r:
+        assert isinstance(r, Robot)
+        assert r.n_servos == 2
+
+
+def test_still_arm_leaves_robot_still():
+    r = SimRobot(seed=0, trace=False)
+    home = r.physics.home_deg.copy()
+    x0 = r.physics.chassis_pose()
+    for _ in range(10):
+        o = r.perform(home)
+        assert abs(o.true_dx_cm) < 0.1 and abs(o.true_dy_cm) < 0.1
+    x1 = r.physics.chassis_pose()
+    assert np.hypot(x1[0] - x0[0], x1[1] - x0[1]) < 1e-3  # < 1 mm in total
+    assert abs(np.rad2deg(x1[2] - x0[2])) < 0.1
+
+
+def test_known_stroke_crawls_forward_consistently():
+    r = SimRobot(seed=0, trace=False)
+    dx = [r.perform(GOOD).true_dx_cm for _ in range(4)]
+    assert min(dx) > 3.0  # cm per stroke
+    assert max(dx) - min(dx) < 0.3  # not reset between strokes, yet consistent
+
+
+def test_some_strokes_move_backward_or_turn():
+    r = SimRobot(seed=0, trace=False)
+    back = r.perform([165.0, 180.0])
+    assert back.true_dx_cm < -1.0
+    turn = r.perform([165.0, 105.0])
+    assert abs(turn.true_dheading_deg) > 1.0
+
+
+def test_same_seed_same_trajectory_bitwise():
+    def run():
+        r = SimRobot(seed=7)
+        outs = [r.perform(a) for a in ([100, 150], [150, 165], [30, 60])]
+        return [(o.dx_cm, o.dy_cm, o.dheading_deg, o.true_dx_cm, o.true_dy_cm,
+                 o.true_dheading_deg, o.trace["x_m"]) for o in outs]
+
+    assert run() == run()
+
+
+def test_get_state_set_state_continues_identically():
+    a = SimRobot(seed=3, trace=False)
+    a.perform([120, 150])
+    state = json.loads(json.dumps(a.get_state()))
+    ref = [a.perform(s) for s in ([150, 165], [90, 120])]
+    b = SimRobot(seed=99, trace=False)
+    b.set_state(state)
+    got = [b.perform(s) for s in ([150, 165], [90, 120])]
+    for o, p in zip(ref, got):
+        assert (o.dx_cm, o.true_dx_cm, o.true_dheading_deg) == (p.dx_cm, p.true_dx_cm, p.true_dheading_deg)
+
+
+def test_limits_come_from_the_model():
+    ph = SimPhysics()
+    m = ph.model
+    expect = np.rad2deg(m.jnt_range[[m.joint("shoulder").id, m.joint("elbow").id]]) + 90.0
+    np.testing.assert_allclose(ph.limits_deg, expect)
+    np.testing.assert_allclose(SimRobot().limits_deg, [[0, 180], [0, 180]])
+
+
+def test_out_of_range_commands_are_clamped():
+    r = SimRobot(seed=0, trace=False)
+    o = r.perform([-500.0, 999.0])
+    assert np.all(o.angles_deg >= r.limits_deg[:, 0] - 3)
+    assert np.all(o.angles_deg <= r.limits_deg[:, 1] + 3)
+    assert np.all(np.isfinite(r.physics.data.qpos))
+
+
+def test_nan_commands_hold_pose():
+    r = SimRobot(seed=0, trace=False)
+    o = r.perform([np.nan, np.nan])
+    assert np.all(np.isfinite(r.physics.data.qpos))
+    assert abs(o.true_dx_cm) < 0.01
+    np.testing.assert_allclose(o.angles_deg, r.physics.home_deg, atol=2.0)
+
+
+def test_trace_is_json_and_drawable():
+    o = SimRobot(seed=0).perform(GOOD)
+    tr = json.loads(json.dumps(o.trace))
+    n = len(tr["time_s"])
+    assert 40 <= n <= 80  # ~50 Hz over ~1.1 s
+    for k in ("x_m", "y_m", "yaw_deg", "shoulder_deg", "elbow_deg", "tip_xyz_m",
+              "shoulder_xyz_m", "elbow_xyz_m", "phase"):
+        assert len(tr[k]) == n
+
+
+def test_step_to_gives_imu_samples_at_rest_gravity():
+    ph = SimPhysics()
+    acc, gyr = ph.step_to(ph.home_deg, 0.2, sample_hz=500)
+    assert acc.shape == (100, 3) and gyr.shape == (100, 3)
+    np.testing.assert_allclose(acc.mean(axis=0), [0, 0, 9.81], atol=0.05)
+    np.testing.assert_allclose(gyr, 0, atol=1e-3)
