@@ -114,21 +114,22 @@ class MPU6050:
     def _io(self, what: str, fn, *args):
         delay = self.backoff_s
         last: OSError | None = None
+        tries = 0
         for attempt in range(self.retries):
+            tries += 1
             try:
                 return fn(self.address, *args)
             except OSError as exc:
-                if exc.errno not in RETRY_ERRNOS and not isinstance(exc, TimeoutError):
-                    last = exc
-                    break
                 last = exc
+                if exc.errno not in RETRY_ERRNOS and not isinstance(exc, TimeoutError):
+                    break
                 if attempt + 1 < self.retries:
                     self.retried += 1
                     self._sleep(delay)
                     delay *= 2
         name = errno.errorcode.get(last.errno, str(last.errno)) if last.errno else "?"
         raise HardwareError(
-            f"MPU6050 at {self.address:#04x}: {what} failed after {self.retries} tries "
+            f"MPU6050 at {self.address:#04x}: {what} failed after {tries} tr{'y' if tries == 1 else 'ies'} "
             f"({name}: {last.strerror or last}); check SDA/SCL wiring, 3.3 V, the common "
             "ground and that servo power does not sag the Pi") from last
 
