@@ -1,7 +1,7 @@
 """The real robot on a Raspberry Pi: two servos on PWM outputs and an MPU6050 on I2C.
 
 :class:`PiRobot` performs the same stroke as the simulator (:class:`onearm.gaits.Stroke`:
-rest, swing, plant, pull, lift, settle), records the IMU through its FIFO at an even
+rest, the poses towards the command and back home, settle), records the IMU through its FIFO at an even
 rate during the whole stroke (rest segments at both ends included), and measures the
 stroke with the shared estimator :func:`onearm.estimate.estimate_stroke`. On the real
 robot the ``true_*`` fields of the Outcome are NaN.
@@ -167,10 +167,7 @@ class PiRobot:
         gyr: list[np.ndarray] = []
         tr: dict[str, list] = {"time_s": [], "shoulder_deg": [], "elbow_deg": [],
                                "phase": []}
-        t0 = clock.now()
-        last_sample = [t0]
         phase = ["rest"]
-        pose0 = self.truth() if self.truth else None
 
         def on_step():
             a, g = imu.read_fifo()
@@ -191,8 +188,11 @@ class PiRobot:
 
         # the stroke starts from the rest pose, whatever happened before
         move_together(self.servos, self.home_deg, STEP_S)
+        pose0 = self.truth() if self.truth else None
         imu.start_fifo()
-        reached = cmd.copy()
+        t0 = clock.now()
+        last_sample = [t0]
+        reached, at_cmd = cmd.copy(), False
         for name, target, dur in self.gait.phases(self.home_deg, cmd, self.speed_dps):
             phase[0] = name
             start = clock.now()
@@ -200,8 +200,8 @@ class PiRobot:
             while (left := dur - (clock.now() - start)) > 1e-9:
                 clock.sleep(min(STEP_S, left))
                 on_step()
-            if name == "plant":
-                reached = np.array([s.angle_deg for s in self.servos])
+            if not at_cmd and np.array_equal(target, cmd):  # the commanded pose
+                reached, at_cmd = np.array([s.angle_deg for s in self.servos]), True
         imu.stop_fifo()
         a = np.concatenate(acc) if acc else np.zeros((0, 3))
         g = np.concatenate(gyr) if gyr else np.zeros((0, 3))

@@ -1,0 +1,181 @@
+"""PiRobot through the bytes and pulses the real devices would see."""
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from onearm.errors import BadInput, HardwareError
+from onearm.hardware.fakes import G, EmulatedClock, FakeMPU6050Bus, FakePWMTree, at_rest
+from onearm.hardware.servo import load_servo_configs
+from onearm.robots.base import Robot
+from onearm.robots.pi import PiRobot, Terminated
+
+EXAMPLE = Path(__file__).parents[1] / "examples" / "pi.toml"
+REST_DEG = [c.rest_deg for c in load_servo_configs(EXAMPLE)]
+REST_US = tuple(500 + 2000 * a / 180 for a in REST_DEG)
+
+
+def assert_rested_and_released(tree):
+    for ch, rest in enumerate(REST_US):
+        s = tree.state(ch)
+        assert s.duty_ns == 0 and not s.enabled, f"channel {ch} still driven: {s}"
+        on = [p for _, c, p in tree.history if c == ch and p > 0]
+        assert on[-1] == pytest.approx(rest, abs=0.01), "last pulse before release: rest"
+
+
+# --- without the simulator: the real-config path on fake devices ----------------------
+
+def bench_robot(tmp_path, source=None):
+    tree = FakePWMTree(tmp_path)
+    bus = FakeMPU6050Bus(source or at_rest(), gyro_noise_rads=1e-3, accel_noise_mps2=0.01)
+    clock = EmulatedClock()
+    clock.listeners += [tree.service, bus.advance_to]
+    robot = PiRobot.from_config(EXAMPLE, bus=bus, pwm_root=tree.root, clock=clock)
+    return robot, tree, bus, clock
+
+
+def test_robot_protocol_and_a_still_stroke(tmp_path):
+    robot, tree, bus, clock = bench_robot(tmp_path)
+    assert isinstance(robot, Robot)
+    assert robot.limits_deg.tolist() == [[0, 180], [0, 180]]
+    out = robot.perform([60, 120])
+    assert out.angles_deg.tolist() == [60, 120]
+    assert abs(out.dx_cm) < 0.5 and abs(out.dheading_deg) < 0.5
+    assert np.isnan(out.true_dx_cm)
+    n = out.trace["imu_samples"]
+    assert n == pytest.approx(out.duration_s * 200, abs=3)  # every sample, evenly spaced
+    seen = {c: [p for _, cc, p in tree.history if cc == c and p > 0] for c in (0, 1)}
+    assert min(seen[0]) == pytest.approx(500 + 2000 * 60 / 180, abs=0.01)
+    assert max(seen[1]) == pytest.approx(500 + 2000 * 120 / 180, abs=0.01)
+    assert tree.pulse_us(0) == pytest.approx(REST_US[0], abs=0.01)  # home at the end
+    robot.close()
+    robot.close()
+    assert_rested_and_released(tree)
+    assert bus.asleep
+
+
+def test_commands_are_clamped_and_checked(tmp_path):
+    robot, tree, *_ = bench_robot(tmp_path)
+    out = robot.perform([1e300, float("nan")])
+    assert out.angles_deg.tolist() == [180, REST_DEG[1]]  # clamp; NaN means home
+    with pytest.raises(BadInput):
+        robot.perform("up")
+    with pytest.raises(BadInput):
+        robot.perform([1, 2, 3])
+
+
+@pytest.mark.parametrize("fault", ["stop", "stuck", "halt"])
+def test_lost_imu_mid_stroke_ends_in_a_safe_stop(tmp_path, fault):
+    robot, tree, bus, clock = bench_robot(tmp_path)
+
+    def breaks(t):
+        if t > 0.25:
+            if fault == "stop":
+                bus.stop_after(0)
+            elif fault == "stuck":
+                bus.stuck = True
+            else:
+                bus.halt_sampling = True
+
+    clock.listeners.append(breaks)
+    with pytest.raises(HardwareError) as e:
+        robot.perform([40, 150])
+    assert "\n" not in str(e.value)
+    assert_rested_and_released(tree)
+
+
+def test_ctrl_c_mid_stroke_ends_in_a_safe_stop(tmp_path):
+    state = {"fired": False}
+
+    def source(t):
+        if t > 0.3 and not state["fired"]:
+            state["fired"] = True
+            raise KeyboardInterrupt
+        return np.array([0, 0, G]), np.zeros(3)
+
+    robot, tree, *_ = bench_robot(tmp_path, source)
+    with pytest.raises(KeyboardInterrupt):
+        robot.perform([40, 150])
+    assert_rested_and_released(tree)
+
+
+def test_sigterm_in_safe_run_is_a_safe_stop(tmp_path):
+    state = {"fired": False}
+
+    def source(t):
+        if t > 0.3 and not state["fired"]:
+            state["fired"] = True
+            os.kill(os.getpid(), signal.SIGTERM)
+        return np.array([0, 0, G]), np.zeros(3)
+
+    robot, tree, bus, _ = bench_robot(tmp_path, source)
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Terminated):
+        with robot.safe_run():
+            for _ in range(3):
+                robot.perform([40, 150])
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert_rested_and_released(tree)
+    assert bus.asleep
+
+
+def test_safe_run_closes_on_normal_exit_and_exceptions(tmp_path):
+    robot, tree, *_ = bench_robot(tmp_path)
+    with pytest.raises(RuntimeError):
+        with robot.safe_run():
+            robot.perform([90, 90])
+            raise RuntimeError("learner bug")
+    assert_rested_and_released(tree)
+    with pytest.raises(BadInput, match="closed"):
+        robot.perform([90, 90])
+
+
+def test_pi_modules_import_without_mujoco():
+    code = ("import sys; sys.modules['mujoco'] = None\n"
+            "import onearm.robots.pi, onearm.hardware.fakes, onearm.hardware.check, "
+            "onearm.hardware.calibration\n"
+            "assert 'onearm.robots.sim' not in sys.modules\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+# --- emulation: the MuJoCo world behind the fake devices ------------------------------
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def test_example_rest_pose_is_the_simulators_home():
+    from onearm.robots.sim import SimPhysics
+
+    assert REST_DEG == pytest.approx(SimPhysics().home_deg.tolist(), abs=1e-6)
+
+
+def test_emulated_stroke_matches_the_simulator():
+    from onearm.robots.sim import SimRobot
+
+    robot = PiRobot.emulated(seed=0)
+    sim = SimRobot(seed=0, trace=False)
+    for cmd in ([60, 120], [30, 150]):
+        a, b = robot.perform(cmd), sim.perform(cmd)
+        # same stroke, same physics: the same true motion through pulses and bytes
+        assert a.true_dx_cm == pytest.approx(b.true_dx_cm, abs=0.05)
+        assert a.true_dheading_deg == pytest.approx(b.true_dheading_deg, abs=0.1)
+        assert abs(a.dx_cm - a.true_dx_cm) < 2.0  # the IMU estimate through the FIFO
+    robot.close()
+
+
+def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
+    robot = PiRobot.emulated(seed=1, pwm_root=tmp_path)
+    tree, bus, clock = (robot.devices[k] for k in ("tree", "bus", "clock"))
+    robot.perform([60, 120])
+    n0 = bus.samples_taken
+    clock.listeners.append(lambda t: bus.stop_after(0) if bus.samples_taken > n0 + 60 else None)
+    with pytest.raises(HardwareError):
+        robot.perform([60, 120])
+    assert_rested_and_released(tree)
+    robot.close()
