@@ -52,7 +52,7 @@ def check_hardware(i2c_dev: str = "/dev/i2c-1", pwm_chip: str = "/sys/class/pwm/
             f"{CONFIG_TXT}, then reboot"))
     elif not access(i2c_dev, os.R_OK | os.W_OK):
         out.append(Finding(f"no permission to use {i2c_dev}",
-                           "sudo usermod -aG i2c $USER, then log out and back in"))
+                           "add the user to group i2c (sudo usermod -aG i2c $USER), then log out and back in"))
     else:
         out.extend(_check_sensor(open_bus, i2c_bus, address))
     if not os.path.isdir(pwm_chip):
@@ -62,7 +62,7 @@ def check_hardware(i2c_dev: str = "/dev/i2c-1", pwm_chip: str = "/sys/class/pwm/
     elif not access(os.path.join(pwm_chip, "export"), os.W_OK):
         out.append(Finding(
             f"no permission to export PWM channels ({pwm_chip}/export)",
-            "sudo usermod -aG gpio $USER and install the udev rule for /sys/class/pwm "
+            "add the user to group gpio (sudo usermod -aG gpio $USER) and install the udev rule for /sys/class/pwm "
             "from docs/robot.md, then log out and back in"))
     return out
 
