@@ -63,17 +63,25 @@ def _rotations(gyro_rads: np.ndarray, dt: float) -> np.ndarray:
     return R
 
 
-def _rotations_imufusion(gyro_rads: np.ndarray, accel_ms2: np.ndarray, dt: float) -> np.ndarray:
+def _rotations_imufusion(gyro_rads: np.ndarray, accel_ms2: np.ndarray, dt: float,
+                         gain: float = 0.5) -> np.ndarray:
     import imufusion
 
     ahrs = imufusion.Ahrs()
-    # accel gain 0: we want gyro-only orientation during the stroke (the accel sees the
-    # arm's jerks); skip the start-up phase so heading is not held at 0.
-    ahrs.settings = imufusion.Settings(imufusion.CONVENTION_NWU, 0.0, 2000, 0, 0, 0)
+    st = imufusion.AhrsSettings()
+    st.convention = imufusion.CONVENTION_NWU
+    st.gain = gain  # accel corrects tilt only while |accel| is near 1 g (rejection)
+    st.acceleration_rejection = 10.0  # deg
+    st.gyroscope_range = 250.0
+    st.sample_rate = int(round(1.0 / dt))
+    st.rejection_timeout = 0
+    ahrs.set_settings(st)
+    ahrs.set_sample_period(dt)
+    ahrs.skip_startup()  # else heading is held at 0 for the first seconds
     q = []
     for w, a in zip(gyro_rads, accel_ms2):
-        ahrs.update_no_magnetometer(np.rad2deg(w), a / 9.80665, dt)
-        q.append(ahrs.quaternion.wxyz)
+        ahrs.update_no_magnetometer(np.rad2deg(w), a / 9.80665)
+        q.append(ahrs.get_quaternion())
     q = np.asarray(q)
     w, x, y, z = q.T
     R = np.stack([

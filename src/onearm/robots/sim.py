@@ -56,8 +56,9 @@ def _yaw(q) -> float:
 class SimPhysics:
     """The MuJoCo robot driven by servo targets; raw IMU values out (see module doc).
 
+    The physics is deterministic; sensor noise is added by the MPU6050 model, not here.
+
     Args:
-        rng: unused by the physics itself (it is deterministic); kept for symmetry.
         xml_path: MJCF file; default the packaged ``assets/onearm.xml``.
     """
 
@@ -195,16 +196,20 @@ class SimRobot:
         imu: MPU6050 configuration (sample rate, ranges, noise).
         gait: the stroke definition; default :class:`onearm.gaits.Stroke`.
         trace: include a 50 Hz trace in each Outcome.
+        xml_path: MJCF file; default the packaged model.
+        estimator: ``method`` of :func:`onearm.estimate.estimate_stroke`.
     """
 
     def __init__(self, seed: int | None = 0, rng: np.random.Generator | None = None,
                  imu: MPU6050Config | None = None, gait: "gaits.Stroke | None" = None,
-                 trace: bool = True, xml_path: str | None = None):
+                 trace: bool = True, xml_path: str | None = None,
+                 estimator: str = "strapdown"):
         self.physics = SimPhysics(xml_path)
         self.rng = rng if rng is not None else np.random.default_rng(seed)
         self.imu = MPU6050Model(self.rng, imu)
         self.gait = gait or gaits.Stroke()
         self.trace = trace
+        self.estimator = estimator
         self.limits_deg = self.physics.limits_deg.copy()
         self.n_servos = 2
         self._closed = False
@@ -250,7 +255,8 @@ class SimRobot:
         acc = np.reshape(acc, (-1, 3))
         gyr = np.reshape(gyr, (-1, 3))
         a_meas, g_meas = self.imu.measure(acc, gyr)
-        est = estimate_stroke(a_meas, g_meas, fs, self.gait.rest_start_s, self.gait.rest_end_s)
+        est = estimate_stroke(a_meas, g_meas, fs, self.gait.rest_start_s, self.gait.rest_end_s,
+                              method=self.estimator)
         x1, y1, yaw1 = ph.chassis_pose()
         c, s = math.cos(yaw0), math.sin(yaw0)
         dxw, dyw = x1 - x0, y1 - y0
@@ -332,3 +338,21 @@ def grid_search(step_deg: float = 5.0, max_abs_dheading_deg: float = 5.0, repeat
     ok = [r for r in rows if abs(r["dheading_deg"]) <= max_abs_dheading_deg]
     bad = [r for r in rows if abs(r["dheading_deg"]) > max_abs_dheading_deg]
     return sorted(ok, key=lambda r: -r["dx_cm"]) + sorted(bad, key=lambda r: -r["dx_cm"])
+
+
+def estimator_errors(n_strokes: int = 200, seed: int = 0, estimator: str = "strapdown"
+                     ) -> dict[str, np.ndarray]:
+    """Estimate minus truth over ``n_strokes`` random strokes (uniform over the servo box),
+    one robot that is never reset, noise seeded by ``seed``. Returns arrays (cm, cm, deg)
+    under keys dx_cm, dy_cm, dheading_deg, and the true values under true_*."""
+    robot = SimRobot(seed=seed, trace=False, estimator=estimator)
+    rng = np.random.default_rng(seed + 10_000)
+    lo, hi = robot.limits_deg[:, 0], robot.limits_deg[:, 1]
+    out: dict[str, list[float]] = {k: [] for k in (
+        "dx_cm", "dy_cm", "dheading_deg", "true_dx_cm", "true_dy_cm", "true_dheading_deg")}
+    for _ in range(n_strokes):
+        o = robot.perform(rng.uniform(lo, hi))
+        for k in ("dx_cm", "dy_cm", "dheading_deg"):
+            out[k].append(getattr(o, k) - getattr(o, "true_" + k))
+            out["true_" + k].append(getattr(o, "true_" + k))
+    return {k: np.asarray(v) for k, v in out.items()}
