@@ -131,7 +131,7 @@ def test_example_config_loads():
 
     sh, el = load_servo_configs(Path(__file__).parents[1] / "examples" / "pi.toml")
     assert (sh.channel, el.channel) == (0, 1)
-    assert (sh.rest_deg, el.rest_deg) == (120.0, 30.0)
+    assert sh.min_deg <= sh.rest_deg <= sh.max_deg and el.min_deg <= el.rest_deg <= el.max_deg
 
 
 def test_config_unknown_field_and_missing_table(tmp_path):

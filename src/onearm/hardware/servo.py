@@ -195,11 +195,13 @@ def move_together(servos: Sequence[Servo], targets_deg: Sequence[Any], step_s: f
     n = max(1, max(math.ceil(abs(g - a) / (s.config.max_speed_dps * step_s) - 1e-9)
                    for s, g, a in zip(servos, goals, start)))
     clock = servos[0].clock
+    t0 = clock.now()
     for k in range(1, n + 1):
         for s, g, a in zip(servos, goals, start):
             limit = s.config.max_speed_dps * step_s * k
             s.write(a + max(-limit, min(limit, g - a)))
-        clock.sleep(step_s)
+        # keep the frame cadence: time spent in on_step (I2C reads) comes off the sleep
+        clock.sleep(max(0.0, t0 + k * step_s - clock.now()))
         if on_step is not None:
             on_step()
     return [s.angle_deg for s in servos]
