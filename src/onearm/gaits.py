@@ -1,15 +1,15 @@
 """How one generation's two servo angles become one stroke of the arm.
 
 A stroke starts and ends in the model's ``home`` pose (keyframe in ``assets/onearm.xml``:
-shoulder servo 120 deg, elbow servo 30 deg, tip up). With commanded angles
-(shoulder S, elbow E), servo by servo:
+shoulder servo 60 deg, arm raised; elbow servo 90 deg, forearm in line; tip up). With
+commanded angles (shoulder S, elbow E), servo by servo:
 
 1. ``rest``   hold home: the IMU's rest segment (gyro bias, gravity).
-2. ``swing``  shoulder to S, elbow still folded (tip in the air for most S).
-3. ``plant``  elbow to E: the tip comes down onto the ground (if E reaches it).
-4. ``pull``   shoulder back to home with the elbow held at E: a planted tip drags the
-              body forward (S < home) or pushes it back (S > home).
-5. ``lift``   elbow back to home: tip up.
+2. ``lower``  shoulder to S, elbow straight: for large S the tip lands ahead.
+3. ``sweep``  elbow to E: a planted tip drags the body forward (E > 90) or, if the
+              tip is down and E < 90, pushes it back.
+4. ``raise``  shoulder back to home: the tip comes up.
+5. ``return`` elbow back to home, in the air.
 6. ``settle`` hold home until the robot is at rest: the IMU's second rest segment.
 
 Each phase lasts as long as the slowest servo needs at its rated speed (paper Table 1:

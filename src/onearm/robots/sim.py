@@ -5,7 +5,7 @@ Two layers:
 * :class:`SimPhysics` is the robot's body: servo targets in, physics, raw sensor values
   out, step by step. It is what an emulated Pi (fake PWM + fake MPU6050) drives::
 
-      phys = SimPhysics(rng=np.random.default_rng(0))
+      phys = SimPhysics()                      # deterministic; noise is the IMU model's
       phys.set_targets_deg([60, 120])          # servo angles, degrees, 0..180
       acc, gyr = phys.step_to([60, 120], duration_s=0.5, sample_hz=500)
       # acc: (n, 3) true specific force at the MPU6050 site, m/s^2 (gravity included)
