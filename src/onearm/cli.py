@@ -7,6 +7,7 @@ Exit codes: 0 trained / done, 1 unexpected error, 2 bad input, 3 not converged,
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
 import time
@@ -30,6 +31,10 @@ def _number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
+def _distance(text: str) -> float | str:
+    return "max" if text == "max" else _number(text)
+
+
 def _whole(text: str) -> int:
     try:
         return int(text)
@@ -44,7 +49,7 @@ def _add_train(sub) -> None:
                        "--lr 0.8 --tolerance 1 --target 90 120; Case 2: --lr 0.5 --tolerance 5.")
     p.add_argument("--robot", choices=["kinematic", "sim", "pi"],
                    help="kinematic (paper's simulation), sim (MuJoCo), pi (real robot)")
-    p.add_argument("--task", choices=["target", "crawl", "turn", "reach"], help="what to learn")
+    p.add_argument("--task", choices=["target", "crawl", "turn"], help="what to learn")
     p.add_argument("--hidden", type=_whole, help="hidden neurons H (default 2)")
     p.add_argument("--lr", type=_number, help="learning rate (default 0.8)")
     p.add_argument("--tolerance", type=_number,
@@ -59,14 +64,16 @@ def _add_train(sub) -> None:
     p.add_argument("--angle-range", help="normalization preset: servo (0..180) or paper-tables")
     p.add_argument("--input", type=_number, dest="input_value",
                    help="value of the input neuron (default: random, seeded)")
-    p.add_argument("--distance", type=_number, dest="required_dx_cm",
-                   help="crawl: required forward cm per stroke (default: the most it can do)")
+    p.add_argument("--distance", type=_distance, dest="required_dx_cm",
+                   help="crawl: required forward cm per stroke, or max (default 3)")
     p.add_argument("--heading-tolerance", type=_number, dest="heading_tolerance_deg",
                    help="crawl: heading change allowed per stroke, degrees (default 5)")
     p.add_argument("--turn", type=_number, dest="turn_deg",
                    help="turn: required heading change per stroke, degrees")
     p.add_argument("--init-network", metavar="FILE",
                    help="start from this saved network.json instead of random weights")
+    p.add_argument("--gradient", help="physical tasks: model (default), fd or spsa")
+    p.add_argument("--probe-step", type=_number, help="physical tasks: probe size, network units")
     p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML")
     p.add_argument("--emulate", action="store_true", default=None,
                    help="pi: run the whole Pi stack against emulated devices")
@@ -93,13 +100,21 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_train(sub)
     _add_report(sub)
+    for name in COMMAND_MODULES:
+        mod = importlib.import_module(name)
+        COMMANDS.update(mod.add_commands(sub))
     return p
+
+
+#: Modules that add subcommands: each has ``add_commands(subparsers) -> {name: handler}``,
+#: where ``handler(args) -> exit code``. They must import nothing heavy at module level.
+COMMAND_MODULES: tuple[str, ...] = ()
 
 
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
                 "max_generations", "optimizer", "schedule", "decay", "angle_range",
                 "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
-                "init_network", "robot_config", "emulate")
+                "init_network", "gradient", "probe_step", "robot_config", "emulate")
 
 
 def _config_from_args(args) -> Any:

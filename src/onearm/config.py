@@ -18,7 +18,19 @@ from .angles import PRESETS
 from .errors import BadInput
 
 ROBOTS = ("kinematic", "sim", "pi")
-TASKS = ("target", "crawl", "turn", "reach")
+TASKS = ("target", "crawl", "turn")
+
+#: Defaults that differ by task, applied by :meth:`RunConfig.from_dict` (the CLI and TOML
+#: files) to settings not given. The dataclass defaults are those of ``target`` (the
+#: paper's Case 1). Physical tasks learn from noisy measured motion with an estimated
+#: gradient, where the paper's robot used H = 20 (section 4); measured in BENCHMARKS.md.
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "target": {},
+    "crawl": {"robot": "sim", "hidden": 20, "lr": 0.01, "optimizer": "lm", "max_step": 0.1,
+              "tolerance": 0.5, "max_generations": 200},
+    "turn": {"robot": "sim", "hidden": 20, "lr": 0.01, "optimizer": "lm", "max_step": 0.1,
+             "tolerance": 0.5, "max_generations": 200},
+}
 
 
 @dataclass
@@ -31,7 +43,8 @@ class RunConfig:
 
     task: str = "target"
     """What the robot must achieve: ``target`` (required angles, the paper's section 3),
-    ``crawl`` (forward displacement per stroke, heading held), ``turn``, ``reach``."""
+    ``crawl`` (forward displacement per stroke, heading held) or ``turn`` (a heading
+    change per stroke)."""
 
     hidden: int = 2
     """Number of sigmoid neurons in the hidden layer (H)."""
@@ -41,13 +54,14 @@ class RunConfig:
 
     tolerance: float = 1.0
     """Error tolerance, in the task's units: degrees per servo for ``target``, cm of
-    forward displacement for ``crawl``/``reach``, degrees of heading for ``turn``."""
+    forward displacement for ``crawl``, degrees of heading for ``turn``."""
 
     target: list[float] = field(default_factory=lambda: [90.0, 120.0])
     """Required servo angles in degrees, one per servo (``target`` task)."""
 
     angle_range: str = "servo"
-    """Normalization preset: ``servo`` (0..180 degrees, section 2.4's formula) or
+    """Normalization preset: ``servo`` (0..180 degrees, section 2.4's formula; on the
+    ``sim`` and ``pi`` robots, each servo's own limits from the model or calibration) or
     ``paper-tables`` (-180..180 degrees, the scale of the paper's Tables 3 and 4)."""
 
     seed: int = 0
@@ -71,16 +85,20 @@ class RunConfig:
     momentum: float = 0.9
     """Momentum coefficient of the ``momentum`` optimizer."""
 
+    max_step: float = 0.25
+    """``lm``: largest change of any output in one generation, network units (a trust
+    region: 0.25 of the servo range is 45 degrees on 0..180)."""
+
     input_value: float | None = None
     """Value of the input neuron; ``None`` draws it uniformly in [0, 1) from the seeded
     generator once at the start (the paper: "a random input is generated")."""
 
-    required_dx_cm: float | None = None
-    """``crawl``: required forward displacement per stroke in cm; ``None`` asks for the
-    most the robot can do."""
+    required_dx_cm: float | None = 3.0
+    """``crawl``: required forward displacement per stroke in cm, as the robot measures it;
+    ``None`` (``"max"`` in TOML, ``--distance max``) asks for the most it can do."""
 
     heading_tolerance_deg: float = 5.0
-    """``crawl``/``reach``: largest heading change per stroke accepted, degrees."""
+    """``crawl``: largest heading change per stroke accepted, degrees."""
 
     turn_deg: float = 30.0
     """``turn``: required heading change per stroke, degrees (counter-clockwise +)."""
@@ -89,6 +107,15 @@ class RunConfig:
     """Path of a saved network.json to start from instead of random weights (e.g. one
     trained in the simulator, to go on learning on the real robot). The run directory
     keeps a copy, and its saved config points to that copy."""
+
+    gradient: str = "model"
+    """Physical tasks: how dLoss/dOutputs is estimated from strokes: ``model`` (an online
+    forward model of the robot learned from its own strokes), ``fd`` (finite-difference
+    probes) or ``spsa`` (one simultaneous-perturbation probe)."""
+
+    probe_step: float = 0.05
+    """Physical tasks: size of a probe stroke's change of the outputs, network units
+    (0.05 of the servo range: 9 degrees on 0..180)."""
 
     robot_config: str | None = None
     """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
@@ -114,7 +141,12 @@ class RunConfig:
         _number("momentum", self.momentum, "momentum = 0.9")
         if not 0 <= self.momentum < 1:
             raise BadInput(f"momentum {self.momentum!r} is invalid: give a number in [0, 1)")
-        _number("turn_deg", self.turn_deg, "--turn 30")
+        _number("turn_deg", self.turn_deg, "--turn -3")
+        _positive("max_step", self.max_step, "max_step = 0.25")
+        _choice("gradient", self.gradient, ("model", "fd", "spsa"))
+        _positive("probe_step", self.probe_step, "--probe-step 0.05")
+        if self.probe_step >= 0.5:
+            raise BadInput(f"probe_step {self.probe_step!r} is invalid: give a number in (0, 0.5)")
         if self.input_value is not None:
             _number("input_value", self.input_value, "--input 0.5")
         if self.required_dx_cm is not None:
@@ -143,6 +175,12 @@ class RunConfig:
         if unknown:
             raise BadInput(f"{source}: unknown setting {unknown[0]!r}: valid settings are "
                            f"{', '.join(sorted(known))}")
+        d = dict(d)
+        if d.get("required_dx_cm") == "max":
+            d["required_dx_cm"] = None
+        task = d.get("task", "target")
+        for k, v in TASK_DEFAULTS.get(task, {}).items():
+            d.setdefault(k, v)
         try:
             return cls(**d).validate()
         except BadInput as exc:

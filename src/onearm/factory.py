@@ -11,21 +11,51 @@ from .errors import BadInput
 from .robots.base import Robot
 from .tasks import TargetAngles, Task
 
+#: Offset of the robot's own generator (sensor noise) from the run's seed, so that the
+#: learner's draws and the robot's never share a stream.
+ROBOT_STREAM = 1
+
 
 def make_robot(config: RunConfig) -> Robot:
     if config.robot == "kinematic":
         from .robots.kinematic import KinematicRobot
 
         return KinematicRobot()
-    raise BadInput(f"robot {config.robot!r} is not available in this version: use "
-                   "--robot kinematic")
+    if config.robot == "sim":
+        from .errors import require
+
+        require("mujoco", "sim")
+        from .robots.sim import SimRobot
+
+        return SimRobot(rng=np.random.default_rng([config.seed, ROBOT_STREAM]))
+    if config.robot == "pi":
+        from .robots.pi import PiRobot
+
+        if config.emulate:
+            return PiRobot.emulated(seed=config.seed, config=config.robot_config)
+        if not config.robot_config:
+            raise BadInput("--robot pi needs --robot-config FILE.toml (servo calibration and "
+                           "wiring; start from examples/pi.toml), or --emulate")
+        return PiRobot.from_config(config.robot_config)
+    raise BadInput(f"robot {config.robot!r} is unknown: use kinematic, sim or pi")
 
 
 def make_angle_map(config: RunConfig, robot: Robot) -> AngleMap:
+    if config.angle_range == "servo" and config.robot != "kinematic":
+        lim = np.asarray(robot.limits_deg, dtype=float)
+        return AngleMap(tuple(lim[:, 0]), tuple(lim[:, 1]))
     return AngleMap.preset(config.angle_range, robot.n_servos)
 
 
 def make_task(config: RunConfig, amap: AngleMap, robot: Robot) -> Task:
     if config.task == "target":
         return TargetAngles(config.target, config.tolerance, amap)
-    raise BadInput(f"task {config.task!r} is not available in this version: use --task target")
+    from .crawl import Crawl, Turn
+
+    if config.robot == "kinematic":
+        raise BadInput(f"task {config.task!r} needs a robot that moves: use --robot sim "
+                       "(or pi); the kinematic robot only sets angles")
+    if config.task == "crawl":
+        return Crawl(config.required_dx_cm, config.tolerance, config.heading_tolerance_deg,
+                     config.gradient, config.probe_step)
+    return Turn(config.turn_deg, config.tolerance, config.gradient, config.probe_step)

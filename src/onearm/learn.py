@@ -132,7 +132,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         net = load_network(log.folder / config.init_network)
         _check_sizes(net, config, robot, config.init_network)
     opt = make_optimizer(config.optimizer, config.lr, config.schedule, config.decay,
-                         config.step_every, momentum=config.momentum)
+                         config.step_every, momentum=config.momentum,
+                         max_step=config.max_step)
     trials = 0
     if state is not None:
         net.set_params(np.asarray(state["params"], dtype=float))

@@ -26,6 +26,7 @@ import json
 import os
 import signal
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -199,17 +200,31 @@ class RunLog:
 
 @contextlib.contextmanager
 def _signals_deferred():
-    """Block SIGINT and SIGTERM in this thread; pending ones are delivered on exit."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+    """Hold SIGINT and SIGTERM while a generation is written, then act on them.
+
+    The handlers are swapped for ones that only note the signal (a signal the C level
+    caught just before is also handled by the swapped handler, since Python looks the
+    handler up when it runs it); afterwards the original handlers are restored and called.
+    """
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
+    caught: list[tuple[int, Any]] = []
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    old = {s: signal.getsignal(s) for s in sigs}
+    for s in sigs:
+        signal.signal(s, lambda signum, frame: caught.append((signum, frame)))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s in sigs:
+            signal.signal(s, old[s])
+        for signum, frame in caught[:1]:
+            handler = old[signum]
+            if callable(handler):
+                handler(signum, frame)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
 
 
 def _complete_lines(path: Path) -> list[dict[str, Any]]:

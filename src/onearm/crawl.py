@@ -1,0 +1,299 @@
+"""Physical tasks: learning from the motion the robot measures, not from given angles.
+
+The robot's only feedback is its Outcome's *measured* fields (the IMU estimate:
+``dx_cm``, ``dheading_deg``); the ground-truth fields are recorded, never learned from.
+
+Each task turns the measured motion ``o`` into an error and a loss ``L(o)``; the learner
+needs ``dL/dy = J^T dL/do`` at the network outputs ``y``, where ``J = do/dy`` is the
+robot's response, unknown. :class:`ResponseModel` estimates J in one of three ways
+(``gradient`` setting), each stroke it makes counted as a trial:
+
+``model`` (default)
+    An online forward model learned from the robot's own trials: a local linear fit of
+    the measured motion against the outputs over the recent strokes near ``y``
+    (Gaussian-weighted, ridge-regularized). When the recent strokes do not span both
+    directions around ``y`` it makes one probe stroke along the direction it knows least;
+    otherwise it needs no probe at all.
+``fd``
+    Forward finite differences: one probe per output, ``y + h e_k``.
+``spsa``
+    Simultaneous perturbation: one probe at ``y + h delta``, delta in {-1, 1}^n.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import BadInput
+from .robots.base import Outcome
+from .tasks import Trial
+
+GRADIENTS = ("model", "fd", "spsa")
+MEASURED = ("dx_cm", "dy_cm", "dheading_deg")
+TRUE = ("true_dx_cm", "true_dy_cm", "true_dheading_deg")
+
+
+class ResponseModel:
+    """Estimates J = d(measured motion)/d(network outputs) from strokes.
+
+    Args:
+        fields: Outcome fields that make up the motion vector ``o``.
+        method: ``model``, ``fd`` or ``spsa`` (see the module doc).
+        probe_step: size of a probe in network units (0.05 = 9 degrees on 0..180).
+        memory: number of recent strokes the ``model`` method fits.
+        noise: change of the motion (in its own units: cm, degrees) that the local model
+            must predict within the probe radius to be trusted over the IMU's errors;
+            below it the response is taken as flat (the tip in the air, say), and the probe
+            radius doubles, up to ``MAX_SCALE`` times ``probe_step``, then halves back.
+    """
+
+    def __init__(self, fields: tuple[str, ...], method: str = "model", probe_step: float = 0.05,
+                 memory: int = 12, noise: float = 0.4):
+        if method not in GRADIENTS:
+            raise BadInput(f"gradient {method!r} is unknown: use one of {', '.join(GRADIENTS)}")
+        if not (isinstance(probe_step, (int, float)) and 0 < probe_step < 0.5):
+            raise BadInput(f"probe step {probe_step!r} is invalid: give a number in (0, 0.5)")
+        self.fields, self.method = fields, method
+        self.h, self.memory = float(probe_step), int(memory)
+        self.noise = noise
+        self.scale = 1.0  # probe radius multiplier, grows where the response is flat
+        self.ys: list[list[float]] = []
+        self.os: list[list[float]] = []
+
+    def motion(self, outcome: Outcome) -> np.ndarray:
+        return np.array([getattr(outcome, f) for f in self.fields], dtype=float)
+
+    def add(self, y: np.ndarray, outcome: Outcome) -> None:
+        o = self.motion(outcome)
+        if np.all(np.isfinite(o)) and np.all(np.isfinite(y)):
+            self.ys.append([float(v) for v in y])
+            self.os.append([float(v) for v in o])
+            del self.ys[:-self.memory], self.os[:-self.memory]
+
+    def jacobian(self, y: np.ndarray, outcome: Outcome, trial: Trial,
+                 rng: np.random.Generator) -> np.ndarray:
+        """J at ``y`` (shape (len(fields), len(y))), probing the robot as the method needs."""
+        y = np.asarray(y, dtype=float)
+        o = self.motion(outcome)
+        self.add(y, outcome)
+        if self.method == "fd":
+            cols = []
+            for k in range(len(y)):
+                yp = y.copy()
+                yp[k] = _step(y[k], self.h)
+                out = trial(yp)
+                self.add(yp, out)
+                cols.append((self.motion(out) - o) / (yp[k] - y[k]))
+            return np.stack(cols, axis=1)
+        if self.method == "spsa":
+            delta = rng.choice([-1.0, 1.0], size=len(y))
+            yp = np.array([_step(v, self.h * d) for v, d in zip(y, delta)])
+            out = trial(yp)
+            self.add(yp, out)
+            d = yp - y
+            return np.outer(self.motion(out) - o, 1.0 / d)
+        return self._fit(y, trial, rng)
+
+    def _fit(self, y: np.ndarray, trial: Trial, rng: np.random.Generator) -> np.ndarray:
+        n = len(y)
+        for _ in range(n + 2):
+            h = self.h * self.scale
+            Y, O, w = self._local(y, h)
+            if len(Y) > n:
+                sv, vt = _spread(Y, w)
+                if sv[-1] >= 0.3 * h:
+                    jac = _weighted_linear_fit(Y - y, O, w)
+                    # does the motion change by more than the sensor's noise within reach?
+                    if np.max(np.linalg.norm(jac, axis=1)) * h >= self.noise:
+                        self.scale = max(1.0, self.scale / 2)
+                        return jac
+                    # flat here (the tip in the air, say): look further away
+                    self.scale = min(2 * self.scale, MAX_SCALE)
+                    direction = _unit(rng.normal(size=n))
+                else:
+                    direction = vt[-1]
+            else:
+                direction = _unit(rng.normal(size=n))
+            # probe where the recent strokes tell least
+            sign = rng.choice([-1.0, 1.0])
+            h = self.h * self.scale
+            yp = np.array([_step(v, h * sign * d) for v, d in zip(y, direction)])
+            self.add(yp, trial(yp))
+        Y, O, w = self._local(y, self.h * self.scale)
+        return _weighted_linear_fit(Y - y, O, w)
+
+    def _local(self, y: np.ndarray, h: float):
+        Y = np.asarray(self.ys, dtype=float).reshape(-1, len(y))
+        O = np.asarray(self.os, dtype=float).reshape(len(Y), -1)
+        d2 = np.sum((Y - y) ** 2, axis=1)
+        w = np.exp(-d2 / (2 * (2 * h) ** 2))
+        keep = w > 1e-3
+        return Y[keep], O[keep], w[keep]
+
+    def get_state(self) -> dict[str, Any]:
+        return {"ys": self.ys, "os": self.os, "scale": self.scale}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.ys = [list(map(float, v)) for v in state["ys"]]
+        self.os = [list(map(float, v)) for v in state["os"]]
+        self.scale = float(state["scale"])
+
+
+MAX_SCALE = 8.0
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _step(v: float, h: float) -> float:
+    """v + h, reflected to stay inside (0, 1) where a sigmoid output can be."""
+    p = v + h
+    if 0.0 < p < 1.0:
+        return p
+    return min(max(v - h, 1e-3), 1 - 1e-3)
+
+
+def _spread(Y: np.ndarray, w: np.ndarray):
+    c = Y - np.average(Y, axis=0, weights=w)
+    _, sv, vt = np.linalg.svd(c * np.sqrt(w / w.sum())[:, None] * math.sqrt(len(Y)),
+                              full_matrices=False)
+    return sv / math.sqrt(len(Y)), vt
+
+
+def _weighted_linear_fit(dY: np.ndarray, O: np.ndarray, w: np.ndarray) -> np.ndarray:
+    X = np.hstack([np.ones((len(dY), 1)), dY])
+    sw = np.sqrt(w)[:, None]
+    ridge = 1e-6 * np.eye(X.shape[1])
+    ridge[0, 0] = 0.0
+    coef = np.linalg.solve((X * sw).T @ (X * sw) + ridge, (X * sw).T @ (O * sw))
+    return coef[1:].T
+
+
+class _PhysicalTask:
+    """Shared parts: the response model, the measured and true columns, state."""
+
+    error_columns: tuple[str, ...] = ()
+    fields: tuple[str, ...] = ()
+
+    def __init__(self, gradient: str, probe_step: float):
+        self.response = ResponseModel(self.fields, gradient, probe_step)
+        self.extra_columns = MEASURED + TRUE + ("probes",)
+        self._probes = 0
+
+    def output_gradient(self, y, outcome, error, trial, rng) -> np.ndarray:
+        counted = [0]
+
+        def counting(yp):
+            counted[0] += 1
+            return trial(yp)
+
+        jac = self.response.jacobian(y, outcome, counting, rng)
+        self._probes = counted[0]
+        return jac.T @ self.loss_gradient(self.response.motion(outcome))
+
+    def row(self, outcome: Outcome) -> dict[str, float]:
+        r = {f: float(getattr(outcome, f)) for f in MEASURED + TRUE}
+        r["probes"] = self._probes
+        self._probes = 0
+        return r
+
+    def get_state(self) -> dict[str, Any]:
+        return {"response": self.response.get_state()}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.response.set_state(state["response"])
+
+
+class Crawl(_PhysicalTask):
+    """Crawl straight: a required forward displacement per stroke, heading held.
+
+    error = (required_dx_cm - measured dx, 0 - measured heading change). Converged when
+    |error_dx| <= ``tolerance_cm`` and |heading change| <= ``heading_tolerance_deg``.
+    Loss = 1/2 (e_dx / 1 cm)^2 + 1/2 (e_heading / heading_tolerance)^2.
+
+    With ``required_dx_cm=None`` the robot crawls as far per stroke as it can: the loss is
+    -dx / 1 cm + the heading term, and the run has converged when, with the heading in
+    tolerance, the best measured stroke has not improved by more than ``tolerance_cm``
+    over the last ``patience`` generations.
+    """
+
+    name = "crawl"
+    error_columns = ("error_dx_cm", "error_heading_deg")
+    fields = ("dx_cm", "dheading_deg")
+
+    def __init__(self, required_dx_cm: float | None, tolerance_cm: float,
+                 heading_tolerance_deg: float, gradient: str = "model",
+                 probe_step: float = 0.05, patience: int = 8):
+        super().__init__(gradient, probe_step)
+        self.required = None if required_dx_cm is None else float(required_dx_cm)
+        self.tol, self.htol = float(tolerance_cm), float(heading_tolerance_deg)
+        self.patience = patience
+        self.history: list[float] = []  # measured dx of in-tolerance-heading strokes (most)
+
+    def error(self, outcome: Outcome) -> np.ndarray:
+        req = self.required
+        if req is None:
+            self.history.append(float(outcome.dx_cm))
+        return np.array([math.nan if req is None else req - outcome.dx_cm,
+                         -float(outcome.dheading_deg)])
+
+    def converged(self, error: np.ndarray) -> bool:
+        heading_ok = abs(error[1]) <= self.htol
+        if self.required is not None:
+            return bool(abs(error[0]) <= self.tol and heading_ok)
+        h, p = self.history, self.patience
+        if not heading_ok or len(h) <= p or not np.isfinite(h[-1]):
+            return False
+        best_before, best_recent = max(h[:-p]), max(h[-p:])
+        return bool(best_recent - best_before < self.tol and h[-1] >= best_recent - self.tol)
+
+    def get_state(self) -> dict[str, Any]:
+        return {**super().get_state(), "history": self.history}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        super().set_state(state)
+        self.history = [float(v) for v in state["history"]]
+
+    def loss(self, error: np.ndarray) -> float:
+        return float(0.5 * (0.0 if math.isnan(error[0]) else error[0] ** 2)
+                     + 0.5 * (error[1] / self.htol) ** 2)
+
+    def loss_gradient(self, o: np.ndarray) -> np.ndarray:
+        dx, dh = o
+        g_dx = -1.0 if self.required is None else -(self.required - dx)
+        return np.array([g_dx, dh / self.htol ** 2])
+
+
+class Turn(_PhysicalTask):
+    """Turn on the spot: a required heading change per stroke, degrees (CCW +).
+
+    error = required - measured heading change; converged when |error| <= tolerance.
+    Loss = 1/2 (error / 1 degree)^2. The strokes a robot can make bound the turns it can
+    learn: when the required turn is out of reach the run ends unconverged and the
+    records show the closest stroke found.
+    """
+
+    name = "turn"
+    error_columns = ("error_heading_deg",)
+    fields = ("dheading_deg",)
+
+    def __init__(self, turn_deg: float, tolerance_deg: float, gradient: str = "model",
+                 probe_step: float = 0.05):
+        super().__init__(gradient, probe_step)
+        self.turn, self.tol = float(turn_deg), float(tolerance_deg)
+
+    def error(self, outcome: Outcome) -> np.ndarray:
+        return np.array([self.turn - float(outcome.dheading_deg)])
+
+    def converged(self, error: np.ndarray) -> bool:
+        return bool(abs(error[0]) <= self.tol)
+
+    def loss(self, error: np.ndarray) -> float:
+        return float(0.5 * error[0] ** 2)
+
+    def loss_gradient(self, o: np.ndarray) -> np.ndarray:
+        return np.array([-(self.turn - o[0])])
