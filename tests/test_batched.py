@@ -1,0 +1,69 @@
+"""The vectorized learner equals the one-at-a-time learner, run by run."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from onearm.batched import STATUS, VECTOR_OPTIMIZERS, VECTOR_SCHEDULES, run_group, vectorizable
+from onearm.config import RunConfig
+from onearm.learn import train
+
+# Every vectorized optimizer and schedule; small and large H, low and high rate.
+COMBOS = [(o, "constant") for o in VECTOR_OPTIMIZERS] + [
+    ("gd", s) for s in VECTOR_SCHEDULES if s != "constant"] + [("momentum", "exp"),
+                                                              ("adam", "bold")]
+SAMPLE = [(2, 3, 0.9), (23, 11, 0.2)]  # (hidden, seed, lr)
+TOLS = [5.0, 0.3]
+MAX_G = 120  # some runs stop on it: not_converged is compared too
+
+
+@pytest.mark.parametrize("optimizer,schedule", COMBOS)
+def test_each_vectorized_run_equals_learn_train(tmp_path, optimizer, schedule):
+    opts = dict(optimizer=optimizer, schedule=schedule, max_generations=MAX_G, decay=0.02,
+                step_every=15, momentum=0.6)
+    for hidden, seed, lr in SAMPLE:
+        res = run_group(hidden, [seed], [lr], TOLS, **opts)
+        for j, tol in enumerate(TOLS):
+            r = train(RunConfig(hidden=hidden, seed=seed, lr=lr, tolerance=tol, **opts),
+                      tmp_path / f"{hidden}-{j}")
+            assert STATUS[res.status[0, j]] == r.status
+            assert res.generations[0, j] == r.generations
+            # bit for bit, not merely close
+            assert res.angles_deg[0, j].tolist() == r.angles_deg
+            assert res.error_deg[0, j].tolist() == r.error
+
+
+def test_not_converged_and_converged_both_sampled(tmp_path):
+    res = run_group(2, [3, 3], [0.9, 0.05], [0.3], max_generations=MAX_G)
+    assert {STATUS[s] for s in res.status[:, 0]} == {"converged", "not_converged"}
+
+
+@settings(max_examples=25, deadline=None)
+@given(hidden=st.integers(1, 12), seed=st.integers(0, 10_000),
+       lr=st.floats(0.05, 3.0), tols=st.lists(st.floats(0.05, 20.0), min_size=1, max_size=4,
+                                               unique=True))
+def test_one_trajectory_serves_every_tolerance(hidden, seed, lr, tols):
+    together = run_group(hidden, [seed], [lr], tols, max_generations=400)
+    for j, tol in enumerate(tols):
+        alone = run_group(hidden, [seed], [lr], [tol], max_generations=400)
+        assert alone.generations[0, 0] == together.generations[0, j]
+        assert alone.status[0, 0] == together.status[0, j]
+        assert np.array_equal(alone.angles_deg[0, 0], together.angles_deg[0, j])
+        assert alone.sign_changes[0, 0] == together.sign_changes[0, j]
+
+
+def test_runs_in_a_batch_do_not_interact():
+    seeds, lrs = [0, 1, 2, 0], [0.3, 0.8, 0.5, 0.9]
+    both = run_group(6, seeds, lrs, [1.0, 0.1])
+    for i, (s, lr) in enumerate(zip(seeds, lrs)):
+        one = run_group(6, [s], [lr], [1.0, 0.1])
+        assert np.array_equal(one.generations[0], both.generations[i])
+        assert np.array_equal(one.error_deg[0], both.error_deg[i])
+
+
+def test_lm_and_other_robots_are_not_vectorized():
+    assert not vectorizable("kinematic", "target", "lm", "constant")
+    assert not vectorizable("sim", "crawl", "gd", "constant")
+    with pytest.raises(ValueError):
+        run_group(2, [0], [0.5], [1.0], optimizer="lm")
