@@ -1,0 +1,187 @@
+"""onearm sweep: grids, the results table, resuming after kill -9, the serial and Ray paths."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import onearm.cli
+from onearm.cli import main
+from onearm.errors import BadInput
+from onearm.sweep import make_grid, parse_axis, parse_seeds, read_results
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["--hidden", "1:3", "--lr", "0.3,0.9", "--tolerance", "1,5", "--seeds", "3",
+         "--max-generations", "300"]
+N_SMALL = 3 * 2 * 2 * 3
+SAME = ["run", "status", "generations", "error1", "error2", "angle1_deg", "angle2_deg",
+        "input", "sign_changes", "overshoot", "rises"]
+
+
+@pytest.fixture(autouse=True)
+def sweep_commands(monkeypatch):
+    monkeypatch.setattr(onearm.cli, "COMMAND_MODULES", ("onearm.sweep",))
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def rows(path):
+    return read_results(path).to_pandas().sort_values("run").reset_index(drop=True)
+
+
+# -- grids -------------------------------------------------------------------------------
+def test_axis_syntax():
+    assert parse_axis("hidden", "1:40") == list(range(1, 41))
+    assert parse_axis("lr", "0.1:1.0:10") == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+    assert parse_axis("lr", "0.1,0.2,0.5") == [0.1, 0.2, 0.5]
+    assert parse_axis("hidden", [1, "5:7"]) == [1, 5, 6, 7]
+    assert parse_axis("optimizer", "gd,adam") == ["gd", "adam"]
+    assert parse_seeds("100") == list(range(100)) and parse_seeds("5:7") == [5, 6, 7]
+    assert parse_seeds(3) == [0, 1, 2]
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--hidden", "0:3"], "hidden 0 is invalid"),
+    (["--hidden", "a:3"], "hidden value 'a' is not a number"),
+    (["--lr", "0.1:1"], "give A:B:N"),
+    (["--lr", "-1"], "lr -1.0 is invalid"),
+    (["--optimizer", "sgd"], "optimizer 'sgd' is unknown"),
+    (["--seeds", "0"], "give a count >= 1"),
+    (["--tolerance", "1,1"], "repeats a value"),
+])
+def test_bad_grid_is_one_line_exit_2(tmp_path, capsys, argv, needle):
+    code, out, err = run(capsys, "sweep", *argv, "--out", tmp_path / "s")
+    assert code == 2
+    assert needle in err and err.count("\n") == 1
+    assert not (tmp_path / "s").exists()
+
+
+def test_example_toml_is_the_papers_study():
+    from onearm.config import load_toml
+
+    grid = make_grid(load_toml(ROOT / "examples" / "sweep.toml"))
+    assert grid.n_runs == 200_000
+    assert grid.axes["hidden"] == list(range(1, 41)) and len(grid.axes["lr"]) == 10
+
+
+# -- the table -------------------------------------------------------------------------
+def test_sweep_table_read_by_pandas_and_polars(tmp_path, capsys):
+    import pandas as pd
+    import polars as pl
+
+    out = tmp_path / "s"
+    code, stdout, _ = run(capsys, "sweep", *SMALL, "--out", out, "--workers", "1")
+    assert code == 0 and f"{N_SMALL} runs" in stdout
+    p = pd.read_parquet(out / "results.parquet")
+    q = pl.read_parquet(out / "results.parquet")
+    assert len(p) == len(q) == N_SMALL
+    assert sorted(p["run"]) == list(range(N_SMALL))
+    assert set(p["hidden"]) == {1, 2, 3} and set(p["tolerance"]) == {1.0, 5.0}
+    assert p["converged"].all() and (p["engine"] == "batched").all()
+    # the unfinished-sweep form reads too: pandas on the parts folder, polars on a glob
+    assert len(pd.read_parquet(out / "parts")) == N_SMALL
+    assert len(pl.read_parquet(str(out / "parts" / "*.parquet"))) == N_SMALL
+    # looser tolerance never takes longer, on the same trajectory
+    w = p.pivot_table(index=["hidden", "lr", "seed"], columns="tolerance", values="generations")
+    assert (w[5.0] <= w[1.0]).all()
+
+
+def test_serial_route_equals_batched(tmp_path, capsys):
+    argv = ["--hidden", "2,7", "--lr", "0.5", "--tolerance", "1,5", "--seeds", "2",
+            "--max-generations", "200"]
+    assert run(capsys, "sweep", *argv, "--out", tmp_path / "b", "--workers", "1")[0] == 0
+    code, _, _ = run(capsys, "sweep", *argv, "--out", tmp_path / "s", "--engine", "serial",
+                     "--workers", "2", "--serial-chunk", "3")
+    assert code == 0
+    b, s = rows(tmp_path / "b"), rows(tmp_path / "s")
+    assert (s["engine"] == "serial").all() and (b["engine"] == "batched").all()
+    assert b[SAME].equals(s[SAME])
+
+
+def test_lm_falls_back_to_one_at_a_time(tmp_path, capsys):
+    code, _, _ = run(capsys, "sweep", "--optimizer", "gd,lm", "--hidden", "3", "--lr", "0.5",
+                     "--tolerance", "2", "--seeds", "2", "--max-generations", "100",
+                     "--out", tmp_path / "m", "--workers", "1")
+    assert code == 0
+    t = rows(tmp_path / "m")
+    assert dict(zip(t["optimizer"], t["engine"])) == {"gd": "batched", "lm": "serial"}
+    code, _, err = run(capsys, "sweep", "--optimizer", "lm", "--engine", "batched",
+                       "--out", tmp_path / "n")
+    assert code == 2 and "use --engine auto" in err
+
+
+# -- resuming ---------------------------------------------------------------------------
+def test_rerun_does_nothing_and_other_grid_is_refused(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert run(capsys, "sweep", *SMALL, "--out", out, "--workers", "1")[0] == 0
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.parquet")}
+    code, stdout, _ = run(capsys, "sweep", *SMALL, "--out", out, "--workers", "1")
+    assert code == 0 and "3 already done" in stdout
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.parquet")} == before
+    code, _, err = run(capsys, "sweep", *SMALL[:-6], "--seeds", "4", *SMALL[-2:], "--out", out)
+    assert code == 2
+    assert "holds a different sweep (seed was [0, 1, 2], now [0, 1, 2, 3])" in err
+
+
+def test_kill_9_keeps_finished_chunks_and_rerun_does_only_the_rest(tmp_path, capsys):
+    out = tmp_path / "s"
+    # one run per chunk through learn.train: slow enough to be killed mid-sweep
+    argv = ["sweep", "--hidden", "1,2", "--lr", "0.2,0.3", "--tolerance", "0.5", "--seeds",
+            "4", "--max-generations", "300", "--engine", "serial", "--serial-chunk", "1",
+            "--workers", "1", "--out", str(out)]
+    code = ("import sys, onearm.cli as c; c.COMMAND_MODULES = ('onearm.sweep',); "
+            "sys.exit(c.main(sys.argv[1:]))")
+    proc = subprocess.Popen([sys.executable, "-c", code, *argv], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parts = out / "parts"
+    try:
+        deadline = time.monotonic() + 60
+        while len(list(parts.glob("part-*.parquet"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    kept = {p.name: p.stat().st_ino for p in parts.glob("part-*.parquet")}
+    assert 2 <= len(kept) < 16 and not (out / "results.parquet").exists()
+    assert len(read_results(out)) == len(kept)  # an unfinished sweep reads, merged
+    code, stdout, _ = run(capsys, *argv)
+    assert code == 0 and f"({len(kept)} already done)" in stdout
+    assert {p.name: p.stat().st_ino for p in parts.glob("part-*.parquet")
+            if p.name in kept} == kept  # finished chunks were not redone
+    assert not list(parts.glob(".*.tmp"))
+    resumed = rows(out)
+    assert sorted(resumed["run"]) == list(range(16))
+    # and equal to the same grid run without interruption (vectorized, too)
+    assert run(capsys, *argv[:-10], "--max-generations", "300", "--out", tmp_path / "u",
+               "--workers", "1")[0] == 0
+    assert resumed[SAME].equals(rows(tmp_path / "u")[SAME])
+
+
+# -- Ray ------------------------------------------------------------------------------------
+def test_ray_missing_names_the_extra(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    code, _, err = run(capsys, "sweep", *SMALL, "--out", tmp_path / "r", "--ray", "auto")
+    assert code == 2 and "pip install 'onearm[ray]'" in err
+
+
+def test_ray_sweep_equals_local_sweep(tmp_path, capsys):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        code, _, _ = run(capsys, "sweep", *SMALL, "--out", tmp_path / "r", "--ray", "auto",
+                         "--batch", "2")
+        assert code == 0
+    finally:
+        ray.shutdown()
+    assert run(capsys, "sweep", *SMALL, "--out", tmp_path / "l", "--workers", "1",
+               "--batch", "2")[0] == 0
+    assert rows(tmp_path / "r")[SAME].equals(rows(tmp_path / "l")[SAME])
