@@ -22,3 +22,19 @@ def run_cli():
         return main(list(argv))
 
     return run
+
+
+def _on_a_pi() -> bool:
+    try:
+        return "Raspberry Pi" in Path("/proc/device-tree/model").read_text(errors="ignore")
+    except OSError:
+        return False
+
+
+def pytest_collection_modifyitems(config, items):
+    if _on_a_pi():
+        return
+    skip = pytest.mark.skip(reason="needs a Raspberry Pi with the robot attached")
+    for item in items:
+        if "pi" in item.keywords:
+            item.add_marker(skip)

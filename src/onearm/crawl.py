@@ -191,6 +191,10 @@ class _PhysicalTask:
             counted[0] += 1
             return trial(yp)
 
+        o = self.response.motion(outcome)
+        if not np.all(np.isfinite(o)):
+            # the stroke could not be measured (the robot never came to rest): no update
+            return np.zeros_like(np.asarray(y, dtype=float))
         jac = self.response.jacobian(y, outcome, counting, rng)
         self._probes = counted[0]
         return jac.T @ self.loss_gradient(self.response.motion(outcome))
@@ -245,10 +249,10 @@ class Crawl(_PhysicalTask):
         heading_ok = abs(error[1]) <= self.htol
         if self.required is not None:
             return bool(abs(error[0]) <= self.tol and heading_ok)
-        h, p = self.history, self.patience
-        if not heading_ok or len(h) <= p or not np.isfinite(h[-1]):
+        h, p = np.asarray(self.history), self.patience
+        if not heading_ok or len(h) <= p or not np.isfinite(h[-1]) or np.all(np.isnan(h[:-p])):
             return False
-        best_before, best_recent = max(h[:-p]), max(h[-p:])
+        best_before, best_recent = np.nanmax(h[:-p]), np.nanmax(h[-p:])
         return bool(best_recent - best_before < self.tol and h[-1] >= best_recent - self.tol)
 
     def get_state(self) -> dict[str, Any]:

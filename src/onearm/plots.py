@@ -24,37 +24,66 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
 
     cfg = meta["config"]
     gens = floats(rows, "generation")
+    physical = "dx_cm" in meta["columns"]
     paths = []
 
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, axes = plt.subplots(2 if physical else 1, 1, figsize=(7, 6.4 if physical else 4.2),
+                             sharex=True, squeeze=False)
+    ax = axes[0, 0]
     for k, color in ((1, "tab:blue"), (2, "tab:orange")):
         ax.plot(gens, floats(rows, f"servo{k}_deg"), color=color, label=f"servo {k}")
         if cfg["task"] == "target":
             ax.axhline(cfg["target"][k - 1], color=color, ls="--", lw=1,
                        label=f"required {k}: {cfg['target'][k - 1]:g}°")
-    ax.set_xlabel("generation")
     ax.set_ylabel("servo angle (°)")
     ax.set_title(f"Evolution of the neural network (H={cfg['hidden']}, lr={cfg['lr']}, "
-                 f"tolerance={cfg['tolerance']:g})")
+                 f"{cfg['optimizer']}, tolerance={cfg['tolerance']:g})")
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
+    if physical:
+        ax = axes[1, 0]
+        ax.plot(gens, floats(rows, "dx_cm"), "o-", ms=3, label="dx measured (IMU)")
+        ax.plot(gens, floats(rows, "true_dx_cm"), "s--", ms=3, alpha=0.7, label="dx true")
+        req = cfg.get("required_dx_cm")
+        if cfg["task"] == "crawl" and req is not None:
+            ax.axhspan(req - cfg["tolerance"], req + cfg["tolerance"], color="tab:green",
+                       alpha=0.15, label=f"required {req:g} ± {cfg['tolerance']:g} cm")
+        ax.set_ylabel("forward displacement per stroke (cm)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[-1, 0].set_xlabel("generation")
     paths.append(_save(fig, out / "evolution.png"))
 
-    err_cols = [c for c in meta["columns"][3:meta["columns"].index("loss")]]
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for c, marker in zip(err_cols, ("o", "s", "^", "v")):
+    cols = meta["columns"]
+    err_cols = cols[3:cols.index("loss")]
+    tols = _tolerances(cfg, err_cols)
+    fig, axes = plt.subplots(len(err_cols) if physical else 1, 1, squeeze=False, sharex=True,
+                             figsize=(7, 3.2 * len(err_cols) if physical else 4.2))
+    for i, (c, marker) in enumerate(zip(err_cols, ("o", "s", "^", "v"))):
+        ax = axes[i if physical else 0, 0]
         ax.scatter(gens, floats(rows, c), s=10, marker=marker, label=c)
-    ax.axhline(0, color="k", lw=0.8)
-    tol = cfg["tolerance"]
-    ax.axhspan(-tol, tol, color="tab:green", alpha=0.15, label=f"tolerance ±{tol:g}")
-    ax.set_xlabel("generation")
-    ax.set_ylabel("error (required - actual)")
-    ax.set_title("Generation error scatter plot")
-    ax.grid(alpha=0.3)
-    ax.legend()
+        ax.axhline(0, color="k", lw=0.8)
+        if i == 0 or physical:
+            ax.axhspan(-tols[c], tols[c], color="tab:green", alpha=0.15,
+                       label=f"tolerance ±{tols[c]:g}")
+        ax.set_ylabel("error (required - actual)" if not physical else c)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0, 0].set_title("Generation error scatter plot")
+    axes[-1, 0].set_xlabel("generation")
     paths.append(_save(fig, out / "errors.png"))
     plt.close("all")
     return paths
+
+
+def _tolerances(cfg: dict, err_cols: list[str]) -> dict[str, float]:
+    out = {}
+    for c in err_cols:
+        if c == "error_heading_deg" and cfg["task"] == "crawl":
+            out[c] = cfg["heading_tolerance_deg"]
+        else:
+            out[c] = cfg["tolerance"]
+    return out
 
 
 def _save(fig, path: Path) -> Path:

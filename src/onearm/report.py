@@ -13,7 +13,14 @@ from .runlog import CONFIG, RESULT, read_rows
 PAPER_ROWS = (1, 2, 3, 4, 5, 10, 15, 20, 30, 50, 75, 100)
 
 _TITLES = {"servo1_deg": "Servo 1 (°)", "servo2_deg": "Servo 2 (°)",
-           "error1_deg": "Error 1 (°)", "error2_deg": "Error 2 (°)"}
+           "error1_deg": "Error 1 (°)", "error2_deg": "Error 2 (°)",
+           "error_dx_cm": "Error dx (cm)", "error_heading_deg": "Error heading (°)",
+           "dx_cm": "dx measured (cm)", "true_dx_cm": "dx true (cm)",
+           "dheading_deg": "heading measured (°)", "true_dheading_deg": "heading true (°)",
+           "trials": "Strokes"}
+
+#: Columns of physical tasks shown beside the errors: what the IMU measured, the truth.
+_MOTION = ("dx_cm", "true_dx_cm", "dheading_deg", "true_dheading_deg", "trials")
 
 
 def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | None]:
@@ -40,7 +47,7 @@ def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | No
 def table_columns(meta: dict) -> list[str]:
     cols = meta["columns"]
     i = cols.index("loss")
-    return cols[:i]
+    return cols[:i] + [c for c in _MOTION if c in cols and "dx_cm" in cols]
 
 
 def _cell(v: str) -> str:
@@ -76,6 +83,12 @@ def summary(meta: dict, rows: list[dict[str, str]], result: dict | None) -> str:
             f"angle range {c['angle_range']}, seed {c['seed']}")
     if c["task"] == "target":
         head += f", target {c['target'][0]:g} {c['target'][1]:g} deg"
+    elif c["task"] == "crawl":
+        req = c.get("required_dx_cm")
+        head += (f", distance {'max' if req is None else f'{req:g} cm'} per stroke, heading "
+                 f"within {c['heading_tolerance_deg']:g} deg, gradient {c['gradient']}")
+    elif c["task"] == "turn":
+        head += f", turn {c['turn_deg']:g} deg per stroke, gradient {c['gradient']}"
     if result is None:
         end = f"in progress or interrupted after {len(rows)} generations (resumable)"
     elif result["status"] == "converged":

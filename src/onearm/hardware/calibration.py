@@ -77,10 +77,10 @@ def save_imu_bias(config_path: str | Path, bias: Bias) -> None:
     os.replace(tmp, path)
 
 
-def test_stroke(robot, angles_deg=(60.0, 120.0), say: Callable[[str], None] = print):
+def test_stroke(robot, angles_deg=(150.0, 160.0), say: Callable[[str], None] = print):
     """One stroke; prints the estimated motion to compare with a ruler. Returns it."""
     out = robot.perform(np.asarray(angles_deg, dtype=float))
-    say(f"stroke {list(np.round(out.angles_deg, 1))} deg: estimated dx = {out.dx_cm:+.1f} cm,"
+    say(f"stroke {[round(float(a), 1) for a in out.angles_deg]} deg: estimated dx = {out.dx_cm:+.1f} cm,"
         f" dy = {out.dy_cm:+.1f} cm, heading {out.dheading_deg:+.1f} deg; measure the "
         "robot's move with a ruler and compare")
     return out

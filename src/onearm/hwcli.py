@@ -1,0 +1,79 @@
+"""``onearm check`` and ``onearm calibrate``: the real robot's set-up commands."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Callable
+
+
+def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
+    p = sub.add_parser("check", help="check the Pi's I2C, PWM overlay and MPU6050",
+                       description="Name what is missing on the Raspberry Pi (I2C not "
+                       "enabled, PWM overlay not loaded, sensor not found at 0x68/0x69, "
+                       "no permission) with the fix. Exit code 4 if anything is missing.")
+    p.add_argument("--robot-config", metavar="FILE.toml",
+                   help="robot TOML: the MPU6050's bus and address (default bus 1, 0x68)")
+    p = sub.add_parser("calibrate", help="servo sweep, IMU bias at rest, a test stroke",
+                       description="1. each servo moves to its limits and rest angle and "
+                       "you confirm each pose; 2. the gyro bias is measured at rest and saved "
+                       "into the robot TOML; 3. one test stroke prints its estimated motion "
+                       "to check against a ruler.")
+    p.add_argument("--robot-config", metavar="FILE.toml", required=False,
+                   help="robot TOML (start from examples/pi.toml); the IMU bias is saved in it")
+    p.add_argument("--emulate", action="store_true",
+                   help="run against emulated devices (nothing is saved unless "
+                   "--robot-config is given)")
+    p.add_argument("--yes", action="store_true", help="confirm every servo pose without asking")
+    return {"check": _check, "calibrate": _calibrate}
+
+
+def _imu_address(path: str | None) -> tuple[int, int]:
+    if not path:
+        return 1, 0x68
+    from .config import load_toml
+
+    imu = load_toml(path).get("imu", {})
+    addr = imu.get("address", 0x68)
+    return int(imu.get("bus", 1)), int(addr, 0) if isinstance(addr, str) else int(addr)
+
+
+def _check(args) -> int:
+    from .hardware.check import check_hardware
+
+    bus, address = _imu_address(args.robot_config)
+    findings = check_hardware(i2c_bus=bus, i2c_dev=f"/dev/i2c-{bus}", address=address)
+    if not findings:
+        print(f"I2C bus {bus}, MPU6050 at {address:#04x} and the PWM overlay: all found")
+        return 0
+    for f in findings:
+        print(f)
+    return 4
+
+
+def _calibrate(args) -> int:
+    from .errors import BadInput
+    from .hardware.calibration import calibrate_imu, save_imu_bias, sweep_servo, test_stroke
+    from .robots.pi import PiRobot
+
+    if not args.emulate and not args.robot_config:
+        raise BadInput("calibrate needs --robot-config FILE.toml (start from "
+                       "examples/pi.toml), or --emulate")
+    robot = (PiRobot.emulated(config=args.robot_config) if args.emulate
+             else PiRobot.from_config(args.robot_config))
+    ask = (lambda prompt: print(prompt + "y") or "y") if args.yes else input
+    with robot:
+        bad = []
+        for servo in robot.servos:
+            answers = sweep_servo(servo, ask=ask)
+            bad += [f"{servo.name} at {a:g} deg" for a, ok in answers.items() if not ok]
+        if bad:
+            print("not confirmed: " + ", ".join(bad) + ": adjust pulse_us_at_0/pulse_us_at_180, "
+                  "direction or offset_deg in the robot TOML and run calibrate again")
+        print("keep the robot still: measuring the IMU's bias at rest")
+        bias = calibrate_imu(robot.imu)
+        print(f"gyro bias {[round(float(v), 5) for v in bias.gyro_rads]} rad/s")
+        if args.robot_config and not args.emulate:
+            save_imu_bias(args.robot_config, bias)
+            print(f"saved into {args.robot_config}")
+        test_stroke(robot)
+    return 1 if bad else 0
