@@ -1,0 +1,627 @@
+"""``onearm animate DIR``: the robot's motion replayed from a run's records.
+
+Reads only the run directory: the per-stroke traces in ``networks.jsonl`` (recorded by
+the robot while it moved, 50 Hz on the simulator) and ``generations.csv`` for the
+captions. Nothing is re-simulated. Each frame has a side view (x-z: chassis, wheel,
+caster, shoulder, elbow, tip, ground; the tip red while it touches the ground) and a top
+view (x-y: chassis outline turned by its yaw, the arm, the path so far), with the caption
+``generation g - shoulder S deg, elbow E deg - dx measured/true``.
+
+* animation: ``DIR/report/crawl.gif`` (or ``--out FILE.gif|.mp4``; MP4 needs an ffmpeg,
+  from the PATH or the ``imageio-ffmpeg`` wheel);
+* stills (``--frames``): ``DIR/report/frames.png``, one panel per chosen generation,
+  the stroke's poses faint and the commanded pose (end of the sweep) bold.
+
+The real robot's trace holds the servo angles only (no chassis pose): its frames draw the
+arm from the angles with the model's geometry, the chassis held at the origin.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import BadInput, require
+
+MAX_FRAMES = 600
+FPS = 25
+GIF_NAME = "crawl.gif"
+STILLS_NAME = "frames.png"
+TRACE_HZ = 50.0
+CONTACT_Z_M = 0.0075  # the sim's tip-contact threshold (robots/sim.py)
+
+# Chassis drawing (m, chassis frame: origin at axle height, x forward, z up), from
+# assets/onearm.xml: plate 16 x 10 cm, the Pi on top, rear wheels r 33 mm, caster r 12 mm.
+_BODY_XZ = [(-0.08, 0.0025), (0.08, 0.0025), (0.08, 0.0075), (0.028, 0.0075),
+            (0.028, 0.046), (-0.058, 0.046), (-0.058, 0.0075), (-0.08, 0.0075)]
+_SERVO_XZ = [(0.075, 0.010), (0.095, 0.010), (0.095, 0.070), (0.075, 0.070)]
+_WHEEL = ((-0.055, 0.0), 0.033)
+_CASTER = ((0.06, -0.021), 0.012)
+_PLATE_XY = [(-0.08, -0.05), (0.08, -0.05), (0.08, 0.05), (-0.08, 0.05), (-0.08, -0.05)]
+
+
+# -- reading the records ---------------------------------------------------------------
+@dataclass
+class Stroke:
+    """One traced stroke: world positions per trace sample (m), angles (deg)."""
+
+    generation: int
+    kind: str
+    number: int  # 0 for the main stroke, 1.. for the probes of its generation
+    angles_deg: list[float]
+    t: np.ndarray
+    chassis: np.ndarray  # (n, 3) x, y, z
+    yaw_deg: np.ndarray
+    pitch_deg: np.ndarray
+    shoulder: np.ndarray  # (n, 3)
+    elbow: np.ndarray
+    tip: np.ndarray
+    contact: np.ndarray  # (n,) bool
+    servo_deg: np.ndarray  # (n, 2) servo angles as traced
+    phase: list[str]
+    posed: bool  # chassis pose traced (sim) or held at the origin (real robot)
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+    def key_sample(self) -> int:
+        """The commanded pose: the last sample of the sweep (else the farthest reach)."""
+        sweep = [i for i, p in enumerate(self.phase) if p == "sweep"]
+        if sweep:
+            return sweep[-1]
+        reach = np.linalg.norm(self.tip[:, [0, 2]] - self.shoulder[:, [0, 2]], axis=1)
+        return int(np.argmax(reach))
+
+
+@dataclass
+class Run:
+    folder: Path
+    robot: str
+    task: str
+    strokes: list[Stroke]
+    rows: dict[int, dict[str, str]]
+    generations: list[int] = field(default_factory=list)
+
+
+def load(run_dir: str | Path) -> Run:
+    """A run's traced strokes and CSV rows; BadInput if it is not a run or has no traces."""
+    from .report import load_run
+
+    folder = Path(run_dir)
+    meta, rows, _ = load_run(folder)
+    cfg = meta.get("config", {})
+    nets = folder / "networks.jsonl"
+    if not nets.exists():
+        raise BadInput(f"{str(nets)!r} is missing: not an onearm run directory")
+    strokes: list[Stroke] = []
+    gens: list[int] = []
+    geometry = None
+    with open(nets, "rb") as f:
+        for line_no, raw in enumerate(f, 1):
+            if not raw.endswith(b"\n"):
+                break  # torn by a kill mid-write: not a completed generation
+            try:
+                rec = json.loads(raw)
+            except json.JSONDecodeError:
+                raise BadInput(f"{str(nets)!r} has a corrupt line {line_no}") from None
+            g = int(rec["generation"])
+            gens.append(g)
+            probes = 0
+            for s in rec.get("strokes", []):
+                tr = s.get("trace")
+                if not tr or not tr.get("time_s"):
+                    continue
+                if "tip_xyz_m" not in tr:
+                    geometry = geometry or _arm_geometry()
+                number = 0 if s.get("kind") == "main" else (probes := probes + 1)
+                strokes.append(_stroke(g, s, number, tr, geometry))
+    if not strokes:
+        robot = cfg.get("robot", "?")
+        why = (f"the {robot} robot records no motion" if robot == "kinematic"
+               else "its records hold no motion traces")
+        raise BadInput(f"run {str(folder)!r} cannot be animated: {why}; animation needs a run "
+                       "made with --robot sim or --robot pi")
+    by_gen = {int(r["generation"]): r for r in rows if r.get("generation", "").isdigit()}
+    return Run(folder, cfg.get("robot", "?"), cfg.get("task", "?"), strokes, by_gen, gens)
+
+
+def _stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geometry) -> Stroke:
+    t = np.asarray(tr["time_s"], dtype=float)
+    n = len(t)
+    servo = np.column_stack([np.asarray(tr["shoulder_deg"], dtype=float),
+                             np.asarray(tr["elbow_deg"], dtype=float)])
+    phase = list(tr.get("phase", ["?"] * n))
+    if "tip_xyz_m" in tr:  # the simulator: world positions traced
+        chassis = np.column_stack([tr["x_m"], tr["y_m"], tr["z_m"]]).astype(float)
+        sh, el, tip = (np.asarray(tr[k], dtype=float).reshape(n, 3)
+                       for k in ("shoulder_xyz_m", "elbow_xyz_m", "tip_xyz_m"))
+        contact = np.asarray(tr.get("tip_contact", tip[:, 2] < CONTACT_Z_M), dtype=bool)
+        return Stroke(g, s.get("kind", "main"), number, list(s.get("angles_deg", [])), t,
+                      chassis, np.asarray(tr["yaw_deg"], dtype=float),
+                      np.asarray(tr.get("pitch_deg", np.zeros(n)), dtype=float),
+                      sh, el, tip, contact, servo, phase, True)
+    sh, el, tip, z0 = _arm_points(servo, geometry)
+    chassis = np.tile([0.0, 0.0, z0], (n, 1))
+    return Stroke(g, s.get("kind", "main"), number, list(s.get("angles_deg", [])), t, chassis,
+                  np.zeros(n), np.zeros(n), sh, el, tip, tip[:, 2] < CONTACT_Z_M, servo,
+                  phase, False)
+
+
+def _arm_geometry() -> dict[str, np.ndarray]:
+    """Chassis height, shoulder, elbow and tip offsets (m) read from assets/onearm.xml."""
+    root = ET.parse(str(resources.files("onearm") / "assets" / "onearm.xml")).getroot()
+
+    def pos(tag: str, name: str) -> np.ndarray:
+        el = root.find(f".//{tag}[@name='{name}']")
+        return np.array([float(v) for v in el.get("pos").split()])
+
+    return {"chassis": pos("body", "chassis"), "shoulder": pos("body", "upper_arm"),
+            "elbow": pos("body", "forearm"), "tip": pos("site", "tip")}
+
+
+def _arm_points(servo_deg: np.ndarray, geo) -> tuple[np.ndarray, ...]:
+    """Forward kinematics of the arm for a chassis at rest at the origin (servo = joint +
+    90 deg; a positive joint angle turns the link down, about the y axis)."""
+    z0 = float(geo["chassis"][2])
+    q1 = np.deg2rad(servo_deg[:, 0] - 90.0)
+    q2 = q1 + np.deg2rad(servo_deg[:, 1] - 90.0)
+    n = len(q1)
+    sh = np.tile(geo["shoulder"] + [0.0, 0.0, z0], (n, 1))
+    l1, l2 = float(geo["elbow"][0]), float(geo["tip"][0])
+    el = sh + np.column_stack([l1 * np.cos(q1), np.zeros(n), -l1 * np.sin(q1)])
+    tip = el + np.column_stack([l2 * np.cos(q2), np.zeros(n), -l2 * np.sin(q2)])
+    return sh, el, tip, z0
+
+
+# -- choosing what to draw -------------------------------------------------------------
+def parse_generations(spec: str | None, available: list[int]) -> list[int]:
+    """``all``, ``1,20,56`` or ranges ``1-10,15`` -> sorted generations; all must exist."""
+    if spec is None or spec.strip().lower() == "all":
+        return sorted(set(available))
+    wanted: set[int] = set()
+    for part in spec.split(","):
+        part = part.strip()
+        try:
+            if "-" in part[1:]:
+                a, b = part.split("-", 1)
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ValueError
+                wanted.update(range(lo, hi + 1))
+            else:
+                wanted.add(int(part))
+        except ValueError:
+            raise BadInput(f"generations {spec!r}: give all, or numbers like 1,20,56 or "
+                           "ranges like 1-10") from None
+    have = set(available)
+    missing = sorted(wanted - have)
+    if missing:
+        span = f"{min(have)}..{max(have)}" if have else "none"
+        shown = ",".join(map(str, missing[:5])) + ("..." if len(missing) > 5 else "")
+        raise BadInput(f"generation(s) {shown} are not in the run (it has generations {span})")
+    return sorted(wanted)
+
+
+def default_stills(available: list[int]) -> list[int]:
+    """First, middle and last generation (the paper shows 1, 20 and 56)."""
+    gens = sorted(set(available))
+    return sorted({gens[0], gens[len(gens) // 2], gens[-1]})
+
+
+def select(run: Run, generations: list[int], probes: bool) -> list[Stroke]:
+    wanted = set(generations)
+    out = [s for s in run.strokes if s.generation in wanted and (probes or s.kind == "main")]
+    if not out:
+        raise BadInput(f"generation(s) {','.join(map(str, generations))} have no traced "
+                       f"{'stroke' if probes else 'main stroke'} in run {str(run.folder)!r}")
+    return out
+
+
+def plan(strokes: list[Stroke], max_frames: int = MAX_FRAMES) -> list[tuple[int, int]]:
+    """(stroke index, sample index) of every frame: every k-th trace sample over the
+    strokes in order, k the smallest that keeps the count within ``max_frames``."""
+    if max_frames < 1:
+        raise BadInput(f"max frames {max_frames}: give at least 1")
+    total = sum(s.n for s in strokes)
+    step = max(1, math.ceil(total / max_frames))
+    flat = [(j, i) for j, s in enumerate(strokes) for i in range(s.n)]
+    return flat[::step]
+
+
+# -- drawing ---------------------------------------------------------------------------
+def _plt():
+    mpl = require("matplotlib", "plots")
+    mpl.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _num(row: dict[str, str] | None, key: str) -> float:
+    try:
+        return float(row[key]) if row and row.get(key, "") != "" else math.nan
+    except ValueError:
+        return math.nan
+
+
+def caption(run: Run, s: Stroke) -> str:
+    """``generation g - shoulder S deg, elbow E deg - dx measured/true`` for a stroke."""
+    row = run.rows.get(s.generation)
+    if s.kind == "main" and row is not None:
+        a, b = _num(row, "servo1_deg"), _num(row, "servo2_deg")
+    else:
+        a, b = (s.angles_deg + [math.nan, math.nan])[:2]
+    head = f"generation {s.generation}" + (f" (probe {s.number})" if s.kind != "main" else "")
+    text = f"{head} — shoulder {a:.1f}°, elbow {b:.1f}°"
+    if s.kind == "main":
+        dx, tdx = _num(row, "dx_cm"), _num(row, "true_dx_cm")
+        if not math.isnan(dx):
+            true = "n/a" if math.isnan(tdx) else f"{tdx:+.2f}"
+            text += f" — dx measured/true {dx:+.2f}/{true} cm"
+    return text
+
+
+def _rot(points, yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
+    """Chassis-frame points (x, y, z) to world offsets: pitch about y, then yaw about z."""
+    p, y = math.radians(pitch_deg), math.radians(yaw_deg)
+    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    return np.asarray(points, dtype=float) @ (rz @ ry).T
+
+
+def _side_xz(shape_xz, s: Stroke, i: int) -> np.ndarray:
+    pts = np.array([(x, 0.0, z) for x, z in shape_xz])
+    w = _rot(pts, s.yaw_deg[i], s.pitch_deg[i]) + s.chassis[i]
+    return w[:, [0, 2]]
+
+
+def _circle_xz(center_xz, r: float, s: Stroke, i: int) -> np.ndarray:
+    a = np.linspace(0, 2 * np.pi, 25)
+    cx, cz = center_xz
+    return _side_xz([(cx + r * math.cos(t), cz + r * math.sin(t)) for t in a], s, i)
+
+
+class Scene:
+    """A side view and a top view whose artists are updated frame by frame."""
+
+    def __init__(self, run: Run, strokes: list[Stroke], path_strokes: list[Stroke],
+                 size=(8.0, 3.2), dpi=80):
+        plt = _plt()
+        self.run, self.strokes = run, strokes
+        self.fig = plt.figure(figsize=size, dpi=dpi)
+        gs = self.fig.add_gridspec(1, 2, width_ratios=[2.2, 1.0], left=0.07, right=0.99,
+                                   bottom=0.14, top=0.80, wspace=0.18)
+        self.side = self.fig.add_subplot(gs[0])
+        self.top = self.fig.add_subplot(gs[1])
+        self.title = self.fig.text(0.5, 0.95, "", ha="center", va="top", fontsize=10)
+        self.sub = self.fig.text(0.5, 0.87, "", ha="center", va="top", fontsize=8.5,
+                                 color="0.3", family="monospace")
+        self._side_artists()
+        self._top_artists(path_strokes)
+        self._dynamic = [self.title, self.sub, self.body, self.servo, self.wheel, self.caster,
+                         self.arm, self.tip, self.plate, self.path, self.top_arm, self.top_tip]
+        for a in self._dynamic:
+            a.set_animated(True)
+        self._background = None
+
+    def _side_artists(self) -> None:
+        ax = self.side
+        ax.set_aspect("equal")
+        ax.set_ylim(-0.01, 0.20)
+        ax.axhline(0.0, color="0.35", lw=1.2)
+        ax.set_xlabel("x (m)", fontsize=8)
+        ax.set_ylabel("z (m)", fontsize=8)
+        ax.set_title("side", fontsize=8, loc="left")
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.25)
+        # a fixed camera over every pose shown, so the crawl is seen against the ground
+        xs = np.concatenate([s.chassis[:, 0] for s in self.strokes])
+        lo, hi = float(xs.min()) - 0.10, float(xs.max()) + 0.27
+        ax.set_xlim(lo, hi)
+        ticks = np.arange(math.floor(lo / 0.02) * 0.02, hi, 0.02)
+        ax.plot(ticks, np.zeros_like(ticks), "|", color="0.45", ms=5)
+        ax.axvline(float(self.strokes[0].chassis[0, 0]), color="0.6", lw=0.8, ls="--")
+        self.body = ax.fill([0], [0], fc="0.75", ec="0.3", lw=1)[0]
+        self.servo = ax.fill([0], [0], fc="#33468f", ec="0.2", lw=0.8)[0]
+        self.wheel = ax.fill([0], [0], fc="0.2", ec="0.1", lw=0.8)[0]
+        self.caster = ax.fill([0], [0], fc="0.6", ec="0.3", lw=0.8)[0]
+        self.arm, = ax.plot([], [], "-o", color="#c8502e", lw=3, ms=4, mfc="0.15", mec="0.15")
+        self.tip, = ax.plot([], [], "o", ms=7, mfc="white", mec="0.1", mew=1.2)
+
+    def _top_artists(self, path_strokes: list[Stroke]) -> None:
+        ax = self.top
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x (m)", fontsize=8)
+        ax.set_ylabel("y (m)", fontsize=8)
+        ax.set_title("top", fontsize=8, loc="left")
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.25)
+        # the path is every traced chassis position (main strokes and probes alike: the
+        # robot really moved in both), in the order the strokes were made
+        order = sorted(path_strokes, key=lambda s: (s.generation, s.number))
+        self._path_xy = np.concatenate([s.chassis[:, :2] for s in order])
+        self._path_at = {}
+        k = 0
+        for s in order:
+            self._path_at[(s.generation, s.number)] = k
+            k += s.n
+        shown = np.concatenate([s.chassis[:, :2] for s in self.strokes] + [self._path_xy])
+        lo, hi = shown.min(axis=0) - 0.12, shown.max(axis=0) + 0.27
+        c, half = (lo + hi) / 2, max(hi - lo) / 2
+        ax.set_xlim(c[0] - half, c[0] + half)
+        ax.set_ylim(c[1] - half, c[1] + half)
+        ax.plot(*self._path_xy[:1].T, "x", color="0.4", ms=5)
+        self.path, = ax.plot([], [], "-", color="tab:blue", lw=1.2)
+        self.plate = ax.fill([0], [0], fc="0.8", ec="0.3", lw=1, alpha=0.7)[0]
+        self.top_arm, = ax.plot([], [], "-", color="#c8502e", lw=2.5)
+        self.top_tip, = ax.plot([], [], "o", ms=5, mfc="white", mec="0.1")
+
+    def update(self, j: int, i: int) -> None:
+        s = self.strokes[j]
+        self.title.set_text(caption(self.run, s))
+        ph = s.phase[i] if i < len(s.phase) else "?"
+        note = "" if s.posed else "  (real robot: chassis pose not traced)"
+        self.sub.set_text(f"t {s.t[i]:5.2f} s  {ph:<7} shoulder {s.servo_deg[i, 0]:6.1f}°  "
+                          f"elbow {s.servo_deg[i, 1]:6.1f}°{note}")
+        self.body.set_xy(_side_xz(_BODY_XZ, s, i))
+        self.servo.set_xy(_side_xz(_SERVO_XZ, s, i))
+        self.wheel.set_xy(_circle_xz(*_WHEEL, s, i))
+        self.caster.set_xy(_circle_xz(*_CASTER, s, i))
+        pts = np.array([s.shoulder[i], s.elbow[i], s.tip[i]])
+        self.arm.set_data(pts[:, 0], pts[:, 2])
+        hit = bool(s.contact[i])
+        self.tip.set_data([s.tip[i, 0]], [s.tip[i, 2]])
+        self.tip.set_markerfacecolor("red" if hit else "white")
+        # top view
+        plate = _rot([(x, y, 0.0) for x, y in _PLATE_XY], s.yaw_deg[i])[:, :2] + s.chassis[i, :2]
+        self.plate.set_xy(plate)
+        self.top_arm.set_data(pts[:, 0], pts[:, 1])
+        self.top_tip.set_data([s.tip[i, 0]], [s.tip[i, 1]])
+        self.top_tip.set_markerfacecolor("red" if hit else "white")
+        k = self._path_at.get((s.generation, s.number), 0) + i + 1
+        self.path.set_data(self._path_xy[:k, 0], self._path_xy[:k, 1])
+
+    def rgba(self) -> np.ndarray:
+        """The frame's pixels: the static axes drawn once, the moving artists blitted."""
+        canvas = self.fig.canvas
+        if self._background is None:
+            canvas.draw()
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
+        canvas.restore_region(self._background)
+        for a in self._dynamic:
+            self.fig.draw_artist(a)
+        return np.asarray(canvas.buffer_rgba())
+
+
+# -- writing ---------------------------------------------------------------------------
+def _temp_beside(path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(fd)
+    return Path(tmp)
+
+
+def _ffmpeg() -> str | None:
+    exe = shutil.which("ffmpeg")
+    if exe:
+        return exe
+    try:
+        import imageio_ffmpeg  # type: ignore[import-not-found]
+    except ImportError:
+        return None
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def _out_path(run: Run, out: str | Path | None, default: str, allowed: tuple[str, ...]) -> Path:
+    if out is None:
+        path = run.folder / "report" / default
+        path.parent.mkdir(exist_ok=True)
+        return path
+    path = Path(out)
+    if path.suffix.lower() not in allowed:
+        raise BadInput(f"--out {str(path)!r}: unknown extension {path.suffix or '(none)'!r}; "
+                       f"give {' or '.join(allowed)}")
+    if not path.parent.is_dir():
+        raise BadInput(f"--out {str(path)!r}: folder {str(path.parent)!r} does not exist")
+    return path
+
+
+@dataclass
+class Written:
+    path: Path
+    frames: int
+    seconds: float
+
+
+def animate(run_dir: str | Path, out: str | Path | None = None, generations: str | None = None,
+            fps: float = FPS, probes: bool = False, max_frames: int = MAX_FRAMES,
+            size=(8.0, 3.2), dpi: int = 80) -> Written:
+    """Write the animation of the chosen generations' strokes (GIF or MP4, atomically)."""
+    if not (fps > 0 and math.isfinite(fps)):
+        raise BadInput(f"fps {fps!r}: give a positive number of frames per second")
+    t0 = time.perf_counter()
+    run = load(run_dir)
+    path = _out_path(run, out, GIF_NAME, (".gif", ".mp4"))
+    gens = parse_generations(generations, sorted({s.generation for s in run.strokes}))
+    strokes = select(run, gens, probes)
+    frames = plan(strokes, max_frames)
+    ffmpeg = None
+    if path.suffix.lower() == ".mp4":
+        ffmpeg = _ffmpeg()
+        if ffmpeg is None:
+            raise BadInput(f"--out {str(path)!r}: MP4 needs ffmpeg (on the PATH, or pip install "
+                           "imageio-ffmpeg); or write a .gif")
+    scene = Scene(run, strokes, run.strokes, size, dpi)
+    tmp = _temp_beside(path)
+    try:
+        if ffmpeg is None:
+            _write_gif(scene, frames, tmp, fps)
+        else:
+            _write_mp4(scene, frames, tmp, fps, ffmpeg, dpi)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        _plt().close(scene.fig)
+    return Written(path, len(frames), time.perf_counter() - t0)
+
+
+def _write_gif(scene: Scene, frames, tmp: Path, fps: float) -> None:
+    from PIL import Image
+
+    images, palette = [], None
+    for j, i in frames:
+        scene.update(j, i)
+        rgb = scene.rgba()[..., :3]
+        if palette is None:
+            palette = _palette(rgb)
+        # one palette for every frame: unchanged pixels keep their index, so the GIF
+        # stores only the part of each frame that moved
+        images.append(Image.fromarray(rgb).quantize(palette=palette, dither=Image.Dither.NONE))
+    # every frame differs (its caption shows the trace time), so none is merged away
+    images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                   duration=round(1000 / fps), loop=0, optimize=False)
+
+
+def _palette(rgb: np.ndarray):
+    """A 64-colour palette from the first frame and every colour the scene draws with."""
+    from matplotlib.colors import to_rgb
+    from PIL import Image
+
+    colors = ["red", "white", "#c8502e", "#33468f", "tab:blue", "0.1", "0.15", "0.2", "0.3",
+              "0.35", "0.45", "0.6", "0.75", "0.8"]
+    swatch = np.repeat(np.array([[to_rgb(c) for c in colors]]) * 255, 40, axis=0)
+    swatch = np.repeat(swatch, 40, axis=1).astype(np.uint8)
+    block = np.zeros((swatch.shape[0], rgb.shape[1], 3), np.uint8) + 255
+    block[:, :swatch.shape[1]] = swatch[:, :rgb.shape[1]]
+    src = Image.fromarray(np.concatenate([rgb, block]))
+    return src.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+
+
+def _write_mp4(scene: Scene, frames, tmp: Path, fps: float, ffmpeg: str, dpi: int) -> None:
+    import matplotlib as mpl
+    from matplotlib.animation import FFMpegWriter
+
+    mpl.rcParams["animation.ffmpeg_path"] = ffmpeg
+    writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+    # yuv420p needs even sizes: matplotlib pads the frame if needed
+    with writer.saving(scene.fig, str(tmp), dpi):
+        for j, i in frames:
+            scene.update(j, i)
+            writer.grab_frame()
+
+
+def stills(run_dir: str | Path, generations: str | None = None, out: str | Path | None = None,
+           probes: bool = False, cols: int = 3, dpi: int = 100) -> Written:
+    """A PNG grid, one side-view panel per generation: the stroke's poses faint, the
+    commanded pose (end of the sweep) bold, the caption above (atomic write)."""
+    t0 = time.perf_counter()
+    run = load(run_dir)
+    path = _out_path(run, out, STILLS_NAME, (".png",))
+    avail = sorted({s.generation for s in run.strokes if s.kind == "main"})
+    gens = (default_stills(avail) if generations is None
+            else parse_generations(generations, avail))
+    strokes = select(run, gens, probes)
+    plt = _plt()
+    cols = max(1, min(cols, len(strokes)))
+    rows = math.ceil(len(strokes) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.6 * rows), dpi=dpi,
+                             squeeze=False)
+    for ax, s in zip(axes.flat, strokes):
+        _still(ax, run, s)
+    for ax in list(axes.flat)[len(strokes):]:
+        ax.set_visible(False)
+    fig.suptitle(f"onearm {run.task} on the {run.robot} robot — {run.folder.name}",
+                 fontsize=10)
+    fig.tight_layout()
+    tmp = _temp_beside(path)
+    try:
+        fig.savefig(tmp, format="png")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return Written(path, len(strokes), time.perf_counter() - t0)
+
+
+def _still(ax, run: Run, s: Stroke) -> None:
+    k = s.key_sample()
+    ax.set_aspect("equal")
+    ax.axhline(0.0, color="0.35", lw=1.2)
+    for i in range(0, s.n, 3):  # the stroke, faint
+        ax.plot(*np.array([s.shoulder[i], s.elbow[i], s.tip[i]])[:, [0, 2]].T, "-",
+                color="#c8502e", lw=1, alpha=0.18)
+    tips = s.tip[:, [0, 2]]
+    ax.plot(*tips.T, ":", color="0.4", lw=0.8)
+    ax.plot(*tips[s.contact].T, ".", color="red", ms=3)
+    ax.fill(*_side_xz(_BODY_XZ, s, k).T, fc="0.75", ec="0.3", lw=1)
+    ax.fill(*_side_xz(_SERVO_XZ, s, k).T, fc="#33468f", ec="0.2", lw=0.8)
+    ax.fill(*_circle_xz(*_WHEEL, s, k).T, fc="0.2", ec="0.1", lw=0.8)
+    ax.fill(*_circle_xz(*_CASTER, s, k).T, fc="0.6", ec="0.3", lw=0.8)
+    pts = np.array([s.shoulder[k], s.elbow[k], s.tip[k]])
+    ax.plot(pts[:, 0], pts[:, 2], "-o", color="#c8502e", lw=3, ms=4, mfc="0.15", mec="0.15")
+    ax.plot([pts[2, 0]], [pts[2, 2]], "o", ms=7, mec="0.1",
+            mfc="red" if s.contact[k] else "white")
+    cx = s.chassis[k, 0]
+    ax.set_xlim(cx - 0.16, cx + 0.30)
+    ax.set_ylim(-0.01, 0.20)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.25)
+    head, _, rest = caption(run, s).partition(" — ")
+    ax.set_title(f"{head}\n{rest}", fontsize=8)
+
+
+# -- the command -----------------------------------------------------------------------
+def add_commands(sub) -> dict[str, Any]:
+    """Register ``onearm animate``; returns {name: handler}."""
+    p = sub.add_parser(
+        "animate", help="replay the robot's motion from a run's records (GIF/MP4, stills)",
+        description="Replay the robot's strokes from the run's records (networks.jsonl "
+        "traces; generations.csv for the captions), nothing re-simulated: a side view and a "
+        "top view per frame. Writes DIR/report/crawl.gif, or with --frames a PNG grid "
+        "DIR/report/frames.png of the chosen generations (the paper shows 1, 20 and 56). "
+        "Needs a run made with --robot sim or pi.")
+    p.add_argument("run_dir", metavar="DIR", help="run directory")
+    p.add_argument("--out", metavar="FILE",
+                   help="output file: .gif or .mp4 (animation), .png (with --frames)")
+    p.add_argument("--generations", metavar="LIST",
+                   help="generations to animate: all (default), 1,20,56 or 1-10")
+    p.add_argument("--frames", metavar="LIST", nargs="?", const="",
+                   help="write still frames instead, one per generation: 1,20,56 "
+                   "(alone: first, middle and last)")
+    p.add_argument("--fps", type=float, default=FPS,
+                   help=f"frames per second of the animation (default {FPS})")
+    p.add_argument("--max-frames", type=int, default=MAX_FRAMES,
+                   help=f"subsample the trace to at most this many frames (default {MAX_FRAMES})")
+    p.add_argument("--probes", action="store_true",
+                   help="also show the probe strokes the learner made to estimate gradients")
+    return {"animate": _cmd_animate}
+
+
+def _cmd_animate(args) -> int:
+    if args.frames is not None:
+        if args.generations is not None:
+            raise BadInput("give the generations of the stills with --frames LIST, not "
+                           "--generations")
+        w = stills(args.run_dir, args.frames or None, args.out, args.probes)
+        print(f"{w.frames} still frame(s) written to {w.path} in {w.seconds:.1f} s")
+        return 0
+    w = animate(args.run_dir, args.out, args.generations, args.fps, args.probes,
+                args.max_frames)
+    print(f"{w.frames} frames written to {w.path} ({w.path.stat().st_size / 1e6:.2f} MB) "
+          f"in {w.seconds:.1f} s")
+    return 0
