@@ -1,0 +1,25 @@
+"""Baseline learners for the crawl task, on the same simulator and trial budget as onearm's
+network learner (``bench/crawl_learning.py``).
+
+Each module exposes ``run(robot, budget, rng, heading_tol_deg) -> list[StrokeRecord]``:
+it drives a robot (never reset between strokes, as on the floor) for at most ``budget``
+strokes, learning only from each stroke's *measured* motion (``dx_cm``,
+``dheading_deg``, the IMU estimate), and returns a record of every stroke it made.
+
+* :mod:`.qlearning` tabular Q-learning over discretized (shoulder, elbow) poses, in the
+  style of the Berkeley CS188 crawler;
+* :mod:`.cmaes` CMA-ES (the ``cma`` package) over the two normalized angles;
+* :mod:`.random_search` uniform random strokes, keeping the best measured.
+"""
+
+from __future__ import annotations
+
+from . import cmaes, qlearning, random_search
+from .common import Learner, RecordingRobot, StrokeRecord, measured_reward, trials_to_success
+
+#: name -> ``run`` function of each baseline.
+LEARNERS: dict[str, Learner] = {"qlearning": qlearning.run, "cmaes": cmaes.run,
+                                "random": random_search.run}
+
+__all__ = ["LEARNERS", "RecordingRobot", "StrokeRecord", "measured_reward",
+           "trials_to_success"]

@@ -1,0 +1,27 @@
+"""Random search: uniform random strokes over the servo box, keeping the best measured.
+
+Every stroke is a fresh uniform draw of (shoulder, elbow) within ``robot.limits_deg``; the
+incumbent is the stroke of highest :func:`~.common.measured_reward` (see
+:func:`~.common.best_measured`). It learns nothing, which is the point: a learner that
+does not beat it has not used its strokes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..robots.base import Robot
+from .common import BudgetExhausted, RecordingRobot, StrokeRecord
+
+
+def run(robot: Robot, budget: int, rng: np.random.Generator,
+        heading_tol_deg: float = 2.0) -> list[StrokeRecord]:
+    """``budget`` uniform random strokes on ``robot``; returns every stroke's record."""
+    rec = RecordingRobot(robot, budget)
+    lo, hi = rec.limits_deg[:, 0], rec.limits_deg[:, 1]
+    try:
+        while True:
+            rec.perform(rng.uniform(lo, hi))
+    except BudgetExhausted:
+        pass
+    return rec.records

@@ -1,0 +1,103 @@
+"""Baselines (Q-learning, CMA-ES, random search): small budgets on the MuJoCo robot."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("cma")
+
+from onearm.baselines import LEARNERS, RecordingRobot, measured_reward, trials_to_success  # noqa: E402
+from onearm.baselines.common import BudgetExhausted, StrokeRecord  # noqa: E402
+from onearm.robots.base import Outcome  # noqa: E402
+from onearm.robots.sim import SimRobot  # noqa: E402
+
+BUDGET = 14  # more than one CMA-ES generation (6) and some Q-learning moves
+
+
+class CountingRobot:
+    """A SimRobot that counts its strokes and, with ``blind``, hides the ground truth."""
+
+    def __init__(self, seed: int, blind: bool = False):
+        self.robot = SimRobot(rng=np.random.default_rng([seed, 1]), trace=False)
+        self.n_servos, self.limits_deg = 2, self.robot.limits_deg
+        self.blind, self.calls = blind, 0
+
+    def perform(self, angles_deg) -> Outcome:
+        self.calls += 1
+        o = self.robot.perform(angles_deg)
+        if self.blind:
+            o = dataclasses.replace(o, true_dx_cm=math.nan, true_dy_cm=math.nan,
+                                    true_dheading_deg=math.nan)
+        return o
+
+    def get_state(self):
+        return self.robot.get_state()
+
+    def set_state(self, state):
+        self.robot.set_state(state)
+
+    def close(self):
+        self.robot.close()
+
+
+def _run(name: str, seed: int = 3, blind: bool = False):
+    robot = CountingRobot(seed, blind)
+    recs = LEARNERS[name](robot, BUDGET, np.random.default_rng(seed), 2.0)
+    return robot, recs
+
+
+def _learned(recs: list[StrokeRecord]):
+    return [(r.shoulder_deg, r.elbow_deg, r.dx_cm, r.dheading_deg) for r in recs]
+
+
+@pytest.mark.parametrize("name", sorted(LEARNERS))
+def test_counts_every_stroke_within_budget(name):
+    robot, recs = _run(name)
+    assert robot.calls == len(recs) == BUDGET
+    assert [r.trial for r in recs] == list(range(1, BUDGET + 1))
+    lo, hi = robot.limits_deg[:, 0], robot.limits_deg[:, 1]
+    for r in recs:
+        assert lo[0] <= r.shoulder_deg <= hi[0] and lo[1] <= r.elbow_deg <= hi[1]
+        assert math.isfinite(r.dx_cm) and math.isfinite(r.true_dx_cm)
+
+
+@pytest.mark.parametrize("name", sorted(LEARNERS))
+def test_same_seed_same_strokes_and_other_seed_differs(name):
+    _, a = _run(name, seed=5)
+    _, b = _run(name, seed=5)
+    _, c = _run(name, seed=6)
+    assert [r.to_dict() for r in a] == [r.to_dict() for r in b]
+    assert _learned(a) != _learned(c)
+
+
+@pytest.mark.parametrize("name", sorted(LEARNERS))
+def test_learns_from_the_measurement_only(name):
+    _, seen = _run(name, seed=7)
+    _, blind = _run(name, seed=7, blind=True)
+    assert _learned(blind) == _learned(seen)
+    assert all(math.isnan(r.true_dx_cm) for r in blind)
+
+
+def test_recording_robot_refuses_strokes_beyond_its_budget():
+    rec = RecordingRobot(CountingRobot(0), budget=2)
+    rec.perform([60, 90])
+    rec.perform([500, -3])  # clamped to the servo limits
+    assert (rec.records[1].shoulder_deg, rec.records[1].elbow_deg) == (180.0, 0.0)
+    with pytest.raises(BudgetExhausted):
+        rec.perform([60, 90])
+    assert rec.robot.calls == 2
+
+
+def test_reward_and_success_rule():
+    o = Outcome(np.zeros(2), dx_cm=3.0, dheading_deg=-4.0)
+    assert measured_reward(o, 2.0) == pytest.approx(1.0)  # 1 cm per degree beyond 2
+    assert measured_reward(Outcome(np.zeros(2), dx_cm=math.nan, dheading_deg=0.0), 2.0) == -math.inf
+    recs = [StrokeRecord(1, 0, 0, 9.0, 0.0, 3.0, 0.0), StrokeRecord(2, 0, 0, 0.0, 0.0, 5.0, 3.0),
+            StrokeRecord(3, 0, 0, 0.0, 0.0, 4.2, -1.9)]
+    assert trials_to_success(recs, 4.18, 2.0) == 3  # true fields only, heading in tolerance
+    assert trials_to_success(recs[:2], 4.18, 2.0) is None
