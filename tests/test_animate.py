@@ -186,3 +186,10 @@ def test_help(capsys):
     with pytest.raises(SystemExit):
         cli.main(["animate", "--help"])
     assert "--generations" in capsys.readouterr().out
+
+
+def test_mp4_when_an_ffmpeg_is_there(tmp_path):
+    if A._ffmpeg() is None:
+        pytest.skip("no ffmpeg on the PATH and no imageio-ffmpeg")
+    w = A.animate(write_run(tmp_path / "r"), out=tmp_path / "m.mp4")
+    assert w.frames == 18 and w.path.read_bytes()[4:8] == b"ftyp"

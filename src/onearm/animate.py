@@ -30,8 +30,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .errors import BadInput, require
 
 MAX_FRAMES = 600
@@ -78,6 +76,7 @@ class Stroke:
 
     def key_sample(self) -> int:
         """The commanded pose: the last sample of the sweep (else the farthest reach)."""
+        import numpy as np
         sweep = [i for i, p in enumerate(self.phase) if p == "sweep"]
         if sweep:
             return sweep[-1]
@@ -138,6 +137,7 @@ def load(run_dir: str | Path) -> Run:
 
 
 def _stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geometry) -> Stroke:
+    import numpy as np
     t = np.asarray(tr["time_s"], dtype=float)
     n = len(t)
     servo = np.column_stack([np.asarray(tr["shoulder_deg"], dtype=float),
@@ -161,6 +161,7 @@ def _stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geometry
 
 def _arm_geometry() -> dict[str, np.ndarray]:
     """Chassis height, shoulder, elbow and tip offsets (m) read from assets/onearm.xml."""
+    import numpy as np
     root = ET.parse(str(resources.files("onearm") / "assets" / "onearm.xml")).getroot()
 
     def pos(tag: str, name: str) -> np.ndarray:
@@ -174,6 +175,7 @@ def _arm_geometry() -> dict[str, np.ndarray]:
 def _arm_points(servo_deg: np.ndarray, geo) -> tuple[np.ndarray, ...]:
     """Forward kinematics of the arm for a chassis at rest at the origin (servo = joint +
     90 deg; a positive joint angle turns the link down, about the y axis)."""
+    import numpy as np
     z0 = float(geo["chassis"][2])
     q1 = np.deg2rad(servo_deg[:, 0] - 90.0)
     q2 = q1 + np.deg2rad(servo_deg[:, 1] - 90.0)
@@ -275,6 +277,7 @@ def caption(run: Run, s: Stroke) -> str:
 
 def _rot(points, yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
     """Chassis-frame points (x, y, z) to world offsets: pitch about y, then yaw about z."""
+    import numpy as np
     p, y = math.radians(pitch_deg), math.radians(yaw_deg)
     ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
     rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
@@ -282,12 +285,14 @@ def _rot(points, yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
 
 
 def _side_xz(shape_xz, s: Stroke, i: int) -> np.ndarray:
+    import numpy as np
     pts = np.array([(x, 0.0, z) for x, z in shape_xz])
     w = _rot(pts, s.yaw_deg[i], s.pitch_deg[i]) + s.chassis[i]
     return w[:, [0, 2]]
 
 
 def _circle_xz(center_xz, r: float, s: Stroke, i: int) -> np.ndarray:
+    import numpy as np
     a = np.linspace(0, 2 * np.pi, 25)
     cx, cz = center_xz
     return _side_xz([(cx + r * math.cos(t), cz + r * math.sin(t)) for t in a], s, i)
@@ -317,6 +322,7 @@ class Scene:
         self._background = None
 
     def _side_artists(self) -> None:
+        import numpy as np
         ax = self.side
         ax.set_aspect("equal")
         ax.set_ylim(-0.01, 0.20)
@@ -341,6 +347,7 @@ class Scene:
         self.tip, = ax.plot([], [], "o", ms=7, mfc="white", mec="0.1", mew=1.2)
 
     def _top_artists(self, path_strokes: list[Stroke]) -> None:
+        import numpy as np
         ax = self.top
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("x (m)", fontsize=8)
@@ -369,6 +376,7 @@ class Scene:
         self.top_tip, = ax.plot([], [], "o", ms=5, mfc="white", mec="0.1")
 
     def update(self, j: int, i: int) -> None:
+        import numpy as np
         s = self.strokes[j]
         self.title.set_text(caption(self.run, s))
         ph = s.phase[i] if i < len(s.phase) else "?"
@@ -395,6 +403,7 @@ class Scene:
 
     def rgba(self) -> np.ndarray:
         """The frame's pixels: the static axes drawn once, the moving artists blitted."""
+        import numpy as np
         canvas = self.fig.canvas
         if self._background is None:
             canvas.draw()
@@ -468,7 +477,7 @@ def animate(run_dir: str | Path, out: str | Path | None = None, generations: str
         if ffmpeg is None:
             _write_gif(scene, frames, tmp, fps)
         else:
-            _write_mp4(scene, frames, tmp, fps, ffmpeg, dpi)
+            _write_mp4(scene, frames, tmp, fps, ffmpeg)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -497,6 +506,7 @@ def _write_gif(scene: Scene, frames, tmp: Path, fps: float) -> None:
 
 def _palette(rgb: np.ndarray):
     """A 64-colour palette from the first frame and every colour the scene draws with."""
+    import numpy as np
     from matplotlib.colors import to_rgb
     from PIL import Image
 
@@ -510,17 +520,32 @@ def _palette(rgb: np.ndarray):
     return src.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
 
 
-def _write_mp4(scene: Scene, frames, tmp: Path, fps: float, ffmpeg: str, dpi: int) -> None:
-    import matplotlib as mpl
-    from matplotlib.animation import FFMpegWriter
+def _write_mp4(scene: Scene, frames, tmp: Path, fps: float, ffmpeg: str) -> None:
+    """Pipe the blitted RGBA frames to ffmpeg (H.264, yuv420p, padded to even sizes)."""
+    import subprocess
 
-    mpl.rcParams["animation.ffmpeg_path"] = ffmpeg
-    writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-    # yuv420p needs even sizes: matplotlib pads the frame if needed
-    with writer.saving(scene.fig, str(tmp), dpi):
+    h, w = scene.rgba().shape[:2]
+    cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgba",
+           "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-vf",
+           "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+           "-f", "mp4", str(tmp)]
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
         for j, i in frames:
             scene.update(j, i)
-            writer.grab_frame()
+            proc.stdin.write(scene.rgba().tobytes())
+    except BrokenPipeError:
+        pass  # ffmpeg stopped: its message is read below
+    finally:
+        try:
+            proc.stdin.close()
+        except BrokenPipeError:
+            pass
+        err = proc.stderr.read().decode(errors="replace").strip()
+        code = proc.wait()
+    if code != 0:
+        raise BadInput(f"ffmpeg failed writing the MP4 ({err.splitlines()[-1] if err else code}"
+                       "): write a .gif instead")
 
 
 def stills(run_dir: str | Path, generations: str | None = None, out: str | Path | None = None,
@@ -559,6 +584,7 @@ def stills(run_dir: str | Path, generations: str | None = None, out: str | Path 
 
 
 def _still(ax, run: Run, s: Stroke) -> None:
+    import numpy as np
     k = s.key_sample()
     ax.set_aspect("equal")
     ax.axhline(0.0, color="0.35", lw=1.2)
