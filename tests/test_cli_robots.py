@@ -1,7 +1,5 @@
 """The CLI with the physics simulator and the emulated Pi."""
 
-import subprocess
-import sys
 
 import pytest
 

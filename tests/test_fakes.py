@@ -3,7 +3,6 @@
 import errno
 import math
 
-import numpy as np
 import pytest
 
 from onearm.hardware.fakes import (G, EmulatedClock, FakeMPU6050Bus, FakePCA9685Bus,

@@ -123,7 +123,6 @@ def test_lm_is_ten_times_faster_than_gd(tmp_path):
 
 
 def test_diverging_learning_rate_is_reported(tmp_path):
-    from onearm.errors import BadInput
 
     # a huge rate saturates the sigmoids: no NaN, but it cannot converge
     res = train(case1(lr=1e6, max_generations=30), tmp_path / "r")

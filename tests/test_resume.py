@@ -1,7 +1,6 @@
 """Resume after a real kill -9 of a training process."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -11,7 +11,6 @@ import pytest
 
 import onearm.cli
 from onearm.cli import main
-from onearm.errors import BadInput
 from onearm.sweep import make_grid, parse_axis, parse_seeds, read_results
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,9 +20,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -415,12 +413,6 @@ class Scene:
 
 
 # -- writing ---------------------------------------------------------------------------
-def _temp_beside(path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    return Path(tmp)
-
-
 def _ffmpeg() -> str | None:
     exe = shutil.which("ffmpeg")
     if exe:
@@ -472,16 +464,14 @@ def animate(run_dir: str | Path, out: str | Path | None = None, generations: str
             raise BadInput(f"--out {str(path)!r}: MP4 needs ffmpeg (on the PATH, or pip install "
                            "imageio-ffmpeg); or write a .gif")
     scene = Scene(run, strokes, run.strokes, size, dpi)
-    tmp = _temp_beside(path)
+    from .runlog import atomic_path
+
     try:
-        if ffmpeg is None:
-            _write_gif(scene, frames, tmp, fps)
-        else:
-            _write_mp4(scene, frames, tmp, fps, ffmpeg)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+        with atomic_path(path, suffix=path.suffix) as tmp:
+            if ffmpeg is None:
+                _write_gif(scene, frames, tmp, fps)
+            else:
+                _write_mp4(scene, frames, tmp, fps, ffmpeg)
     finally:
         _plt().close(scene.fig)
     return Written(path, len(frames), time.perf_counter() - t0)
@@ -571,13 +561,11 @@ def stills(run_dir: str | Path, generations: str | None = None, out: str | Path 
     fig.suptitle(f"onearm {run.task} on the {run.robot} robot — {run.folder.name}",
                  fontsize=10)
     fig.tight_layout()
-    tmp = _temp_beside(path)
+    from .runlog import atomic_path
+
     try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+        with atomic_path(path, suffix=".png") as tmp:
+            fig.savefig(tmp, format="png")
     finally:
         plt.close(fig)
     return Written(path, len(strokes), time.perf_counter() - t0)

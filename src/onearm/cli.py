@@ -108,7 +108,7 @@ def parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_commands(subparsers) -> {name: handler}``,
 #: where ``handler(args) -> exit code``. They must import nothing heavy at module level.
-COMMAND_MODULES: tuple[str, ...] = ("onearm.hwcli",)
+COMMAND_MODULES: tuple[str, ...] = ("onearm.hwcli", "onearm.sweep", "onearm.animate")
 
 
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",

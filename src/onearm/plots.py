@@ -20,8 +20,6 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
     """evolution.png (servo angles per generation against the required ones, Figs 7 and 9)
     and errors.png (generation-error scatter plot, Figs 8 and 10)."""
     plt = _plt()
-    from .runlog import atomic_write  # noqa: F401  (figures are saved via temp + rename)
-
     cfg = meta["config"]
     gens = floats(rows, "generation")
     physical = "dx_cm" in meta["columns"]
@@ -87,15 +85,8 @@ def _tolerances(cfg: dict, err_cols: list[str]) -> dict[str, float]:
 
 
 def _save(fig, path: Path) -> Path:
-    import os
-    import tempfile
+    from .runlog import atomic_path
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
     return path

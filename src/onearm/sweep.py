@@ -35,7 +35,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from .errors import BadInput
 
@@ -194,8 +194,9 @@ class Grid:
 
 def make_grid(settings: dict[str, Any]) -> Grid:
     """A grid from merged TOML/CLI settings: axis names map to lists or range strings;
-    ``seeds`` is an alias of ``seed``; other keys are fixed RunConfig fields."""
-    from .config import RunConfig
+    ``seeds`` is an alias of ``seed``; other keys are fixed RunConfig fields. A physical
+    task's defaults (``config.TASK_DEFAULTS``) fill the settings not given, as in train."""
+    from .config import TASK_DEFAULTS, RunConfig
 
     settings = dict(settings)
     if "seeds" in settings:
@@ -207,6 +208,14 @@ def make_grid(settings: dict[str, Any]) -> Grid:
     if unknown:
         raise BadInput(f"sweep: unknown setting {unknown[0]!r}: valid settings are "
                        f"{', '.join(sorted(known | {'seeds'}))}")
+    tasks = parse_axis("task", settings["task"]) if "task" in settings else ["target"]
+    if len(set(tasks)) > 1 and any(TASK_DEFAULTS.get(t) for t in tasks):
+        raise BadInput("sweep: give one physical task per sweep (their defaults differ): "
+                       f"tasks {tasks}")
+    task_defaults = TASK_DEFAULTS.get(tasks[0], {})
+    for k, v in task_defaults.items():
+        if k not in settings:
+            settings[k] = [v] if k in AXES else v
     defaults = RunConfig()
     axes = {}
     for a in AXES:
@@ -388,19 +397,10 @@ def _schema():
 def _write_parquet(table, path: Path) -> None:
     import pyarrow.parquet as pq
 
-    from .runlog import _fsync_dir
+    from .runlog import atomic_path
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
 
 
 def _part_path(out: Path, chunk_id: int) -> Path:

@@ -9,9 +9,7 @@
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -69,12 +67,9 @@ def save_imu_bias(config_path: str | Path, bias: Bias) -> None:
         body = [ln for ln in lines[start + 1:end]
                 if not re.match(r"\s*gyro_bias_rads\s*=", ln)]
         lines = lines[:start + 1] + [value] + body + lines[end:]
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write("\n".join(lines) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    from ..runlog import atomic_write
+
+    atomic_write(path, "\n".join(lines) + "\n")
 
 
 def test_stroke(robot, angles_deg=(150.0, 160.0), say: Callable[[str], None] = print):
