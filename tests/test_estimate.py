@@ -64,7 +64,8 @@ def test_tilted_mount_at_rest_reads_no_motion():
 
 def test_mpu6050_counts_quantize_and_saturate():
     imu = MPU6050Model(np.random.default_rng(0), MPU6050Config(accel_noise_ug_rthz=0,
-                       gyro_noise_dps_rthz=0, accel_bias_mg=0, gyro_bias_dps=0))
+                       gyro_noise_dps_rthz=0, accel_bias_mg=0, gyro_bias_dps=0,
+                       accel_range_g=2, gyro_range_dps=250))
     ac, wc = imu.counts([[0, 0, G], [0, 0, 5 * G]], [[0, 0, np.deg2rad(1.0)], [0, 0, 10.0]])
     assert ac[0, 2] == 16384 and ac[1, 2] == 32767  # 1 g; +-2 g saturates
     assert wc[0, 2] == 131 and wc[1, 2] == 32767
@@ -84,6 +85,41 @@ def test_simulated_good_stroke_within_stated_error():
     r = SimRobot(seed=0, trace=False)
     for _ in range(3):
         o = r.perform([150, 165])
-        assert abs(o.dx_cm - o.true_dx_cm) < 1.5  # cm (docs/simulator.md: p90 ~0.8 cm)
+        assert abs(o.dx_cm - o.true_dx_cm) < 0.3  # cm (docs/simulator.md: good-stroke max 0.21 cm)
         assert abs(o.dy_cm - o.true_dy_cm) < 0.5
         assert abs(o.dheading_deg - o.true_dheading_deg) < 0.2
+
+
+def test_still_rule_passes_noise_and_rejects_motion():
+    from onearm.estimate import StillRule
+
+    for fs in (200.0, 500.0):
+        cfg = MPU6050Config(sample_hz=fs)
+        rule = StillRule.for_imu(cfg, window_s=REST)
+        n = int(1.0 * fs)
+        truth_a, truth_w = np.tile([0.0, 0.0, G], (n, 1)), np.zeros((n, 3))
+        for seed in range(20):  # noisy, biased, quantized, at rest: still
+            a, w = MPU6050Model(np.random.default_rng(seed), cfg).measure(truth_a, truth_w)
+            assert rule.stroke_is_still(a, w, fs, REST)
+        # a slow pitch wobble (0.5 deg/s) or a 0.05 g vibration is not still
+        t = np.arange(n) / fs
+        wob = truth_w.copy()
+        wob[:, 1] = np.deg2rad(0.5) * np.sin(2 * np.pi * 3 * t)
+        vib = truth_a.copy()
+        vib[:, 0] = 0.05 * G * np.sin(2 * np.pi * 20 * t)
+        imu = MPU6050Model(np.random.default_rng(0), cfg)
+        assert not rule.stroke_is_still(*imu.measure(truth_a, wob), fs, REST)
+        assert not rule.stroke_is_still(*imu.measure(vib, truth_w), fs, REST)
+        assert not rule.stroke_is_still(truth_a[:5], truth_w[:5], fs, REST)  # too short
+
+
+def test_wait_still_holds_until_still_or_gives_up():
+    from onearm.gaits import Stroke
+
+    gait = Stroke(max_settle_s=1.0, check_s=0.02)
+    held = []
+    assert gait.wait_still(lambda: len(held) >= 3, held.append)
+    assert held == [0.02] * 3
+    held.clear()
+    assert not gait.wait_still(lambda: False, held.append)
+    assert sum(held) == pytest.approx(1.0 - gait.settle_end_s - gait.rest_end_s)

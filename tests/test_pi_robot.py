@@ -179,3 +179,22 @@ def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
         robot.perform([60, 120])
     assert_rested_and_released(tree)
     robot.close()
+
+
+def test_emulated_stroke_ends_still_by_the_simulators_rule():
+    from onearm.estimate import StillRule
+
+    robot = PiRobot.emulated(seed=0)
+    rule = robot.still_rule()  # the shared rule, thresholds from the MPU6050 noise model
+    assert isinstance(rule, StillRule) and rule.window_s == robot.gait.rest_end_s
+    out = robot.perform([170, 180])  # rolls back after the stroke; used to end rolling
+    phys = robot.devices["world"].physics
+    assert np.linalg.norm(phys.data.qvel[:6]) < 1e-3
+    assert out.trace["phase"].count("settle") > 15  # held past the 0.2 s minimum settle
+    assert abs(out.dx_cm - out.true_dx_cm) < 1.0
+    robot.close()
+    short = PiRobot.emulated(seed=0, config={"stroke": {"max_settle_s": 0.2}})
+    out = short.perform([170, 180])  # not still when the settle must end: unmeasurable
+    assert np.isnan(out.dx_cm) and np.isnan(out.dy_cm) and np.isnan(out.dheading_deg)
+    assert np.isfinite(out.true_dx_cm)
+    short.close()

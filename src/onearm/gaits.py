@@ -11,6 +11,11 @@ commanded angles (shoulder S, elbow E), servo by servo:
 4. ``raise``  shoulder back to home: the tip comes up.
 5. ``return`` elbow back to home, in the air.
 6. ``settle`` hold home until the robot is at rest: the IMU's second rest segment.
+              At least ``settle_end_s + rest_end_s``; then, in steps of ``check_s``,
+              until the IMU says the robot has been still for the last ``rest_end_s``
+              (:class:`onearm.estimate.StillRule`), for at most ``max_settle_s`` in all
+              (:meth:`Stroke.wait_still`). A robot still rolling after that gives an
+              unmeasurable stroke: its measured fields are NaN.
 
 Each phase lasts as long as the slowest servo needs at its rated speed (paper Table 1:
 0.10 s/60 deg) plus ``settle_s`` for the servo to arrive, open loop, as the Pi does it
@@ -21,6 +26,7 @@ stroke does not depend on where the last one left the arm.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -33,6 +39,22 @@ class Stroke:
     settle_s: float = 0.06
     rest_end_s: float = 0.10
     settle_end_s: float = 0.10
+    max_settle_s: float = 2.0
+    check_s: float = 0.02
+
+    def wait_still(self, still: Callable[[], bool], hold: Callable[[float], None]) -> bool:
+        """After :meth:`phases`: keep holding home until ``still()`` (the IMU record so far
+        ends still) or the settle phase has lasted ``max_settle_s``. ``hold(dt_s)``
+        holds the home pose for ``dt_s`` while recording. Returns whether the robot
+        ended still; both robots (sim and Pi) end their strokes with this."""
+        waited = self.settle_end_s + self.rest_end_s  # the settle phase already held
+        while not still():
+            if waited >= self.max_settle_s - 1e-9:
+                return False
+            dt = min(self.check_s, self.max_settle_s - waited)
+            hold(dt)
+            waited += dt
+        return True
 
     def phases(self, home_deg, cmd_deg, speed_dps: float):
         """Yield ``(name, servo targets in degrees, duration_s)`` for one stroke."""

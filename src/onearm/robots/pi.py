@@ -30,10 +30,11 @@ import numpy as np
 
 from .. import gaits
 from ..errors import BadInput, HardwareError, require
-from ..estimate import estimate_stroke
+from ..estimate import Estimate, StillRule, estimate_stroke
 from ..hardware import SystemClock
 from ..hardware.mpu6050 import MPU6050
 from ..hardware.servo import Servo, ServoConfig, move_together, servo_configs_from
+from ..imu import MPU6050Config
 from .base import NAN, Outcome
 
 STEP_S = 0.02  #: one PWM frame: servo commands and FIFO drains happen this often, s
@@ -139,7 +140,12 @@ class PiRobot:
     def perform(self, angles_deg) -> Outcome:
         """One stroke towards ``angles_deg`` (shoulder, elbow; degrees, clamped to the
         limits; NaN entries mean the home angle). On any exception the servos go to
-        rest and are released before it propagates."""
+        rest and are released before it propagates.
+
+        The stroke ends when the IMU reads the robot as still (the simulator's rule:
+        :meth:`onearm.gaits.Stroke.wait_still`, :class:`onearm.estimate.StillRule`); if
+        it is not still after the gait's ``max_settle_s`` the stroke is unmeasurable and
+        ``dx_cm``, ``dy_cm``, ``dheading_deg`` are NaN."""
         if self._closed:
             raise BadInput("the Pi robot is closed: make a new one")
         cmd = self._command(angles_deg)
@@ -160,6 +166,14 @@ class PiRobot:
             raise BadInput(f"servo angles {list(a)}: give 2 angles (shoulder, elbow), degrees")
         a = np.where(np.isfinite(a), a, self.home_deg)
         return np.clip(a, self.limits_deg[:, 0], self.limits_deg[:, 1])
+
+    def still_rule(self) -> StillRule:
+        """The stillness rule for this IMU (noise thresholds at its sample rate)."""
+        imu = self.imu
+        return StillRule.for_imu(MPU6050Config(sample_hz=imu.sample_rate_hz,
+                                               accel_range_g=imu.accel_range_g,
+                                               gyro_range_dps=imu.gyro_range_dps),
+                                 window_s=self.gait.rest_end_s)
 
     def _stroke(self, cmd: np.ndarray) -> Outcome:
         clock, imu = self.clock, self.imu
@@ -202,14 +216,31 @@ class PiRobot:
                 on_step()
             if not at_cmd and np.array_equal(target, cmd):  # the commanded pose
                 reached, at_cmd = np.array([s.angle_deg for s in self.servos]), True
+
+        # hold home until the IMU says the robot is still (the same rule as the simulator)
+        def record():
+            return (np.concatenate(acc) if acc else np.zeros((0, 3)),
+                    np.concatenate(gyr) if gyr else np.zeros((0, 3)))
+
+        def hold(dt_s):
+            start = clock.now()
+            while (left := dt_s - (clock.now() - start)) > 1e-9:
+                clock.sleep(min(STEP_S, left))
+                on_step()
+
+        rule = self.still_rule()
+        still = self.gait.wait_still(
+            lambda: rule.stroke_is_still(*record(), imu.sample_rate_hz,
+                                         self.gait.rest_start_s), hold)
         imu.stop_fifo()
-        a = np.concatenate(acc) if acc else np.zeros((0, 3))
-        g = np.concatenate(gyr) if gyr else np.zeros((0, 3))
+        a, g = record()
         try:
             est = estimate_stroke(a, g, imu.sample_rate_hz, self.gait.rest_start_s,
                                   self.gait.rest_end_s)
         except BadInput as exc:
             raise HardwareError(f"IMU record of the stroke is unusable: {exc}") from exc
+        if not still:  # still moving after max_settle_s: unmeasurable, the learner skips it
+            est = Estimate(NAN, NAN, NAN)
         out = Outcome(angles_deg=reached, dx_cm=est.dx_cm, dy_cm=est.dy_cm,
                       dheading_deg=est.dheading_deg, duration_s=clock.now() - t0,
                       trace=dict(tr, imu_hz=imu.sample_rate_hz, imu_samples=len(a))
