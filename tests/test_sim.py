@@ -110,3 +110,60 @@ def test_step_to_gives_imu_samples_at_rest_gravity():
     assert acc.shape == (100, 3) and gyr.shape == (100, 3)
     np.testing.assert_allclose(acc.mean(axis=0), [0, 0, 9.81], atol=0.05)
     np.testing.assert_allclose(gyr, 0, atol=1e-3)
+
+
+# --- strokes end still (gaits.Stroke.wait_still), the IMU follows the integrated motion
+
+ROLLER = (170.0, 180.0)  # used to end while the chassis still rolled back at ~0.25 m/s
+
+
+def test_a_stroke_that_used_to_end_rolling_now_ends_still():
+    r = SimRobot(seed=0)
+    o = r.perform(ROLLER)
+    assert np.linalg.norm(r.physics.data.qvel[:6]) < 1e-3  # m/s, rad/s: at rest
+    x = np.asarray(o.trace["x_m"])
+    assert np.all(np.abs(np.diff(x[-5:])) < 1e-5)  # the last 0.1 s of the trace: still
+    assert o.duration_s > 1.3  # it waited for the roll-back to stop (it used to end at 1.21 s)
+    # stated bound: the estimate is within 0.5 cm of the truth, or the stroke is NaN
+    assert np.isnan(o.dx_cm) or abs(o.dx_cm - o.true_dx_cm) < 0.5
+    assert o.true_dx_cm < -4.0  # it really moves the robot backward
+
+
+def test_not_still_within_max_settle_is_unmeasurable():
+    from onearm.gaits import Stroke
+
+    r = SimRobot(seed=0, trace=False, gait=Stroke(max_settle_s=0.2))  # no extra wait
+    o = r.perform(ROLLER)
+    assert np.isnan(o.dx_cm) and np.isnan(o.dy_cm) and np.isnan(o.dheading_deg)
+    assert np.isfinite(o.true_dx_cm)
+    fresh = SimRobot(seed=0, trace=False, gait=Stroke(max_settle_s=0.2))
+    good = fresh.perform(GOOD)  # a stroke that settles in time is measured as usual
+    assert np.isfinite(good.dx_cm)
+
+
+def test_no_gross_estimate_errors_over_random_strokes():
+    r = SimRobot(seed=4, trace=False)
+    rng = np.random.default_rng(4)
+    err = []
+    for _ in range(100):
+        o = r.perform(rng.uniform(r.limits_deg[:, 0], r.limits_deg[:, 1]))
+        if np.isfinite(o.dx_cm):
+            err.append(abs(o.dx_cm - o.true_dx_cm))
+    assert len(err) >= 95  # unmeasurable strokes are rare
+    assert max(err) < 3.0  # cm: no gross errors (docs/simulator.md: max ~0.2 cm)
+    assert np.median(err) < 0.1
+
+
+def test_clean_imu_integrates_to_the_chassis_motion():
+    """With a noise-free, bias-free IMU the estimate of good strokes is within 0.1 cm:
+    read_imu is the integrated motion's, not MuJoCo's explicit qacc (-0.7 cm bias)."""
+    from onearm.imu import MPU6050Config
+
+    clean = MPU6050Config(accel_noise_ug_rthz=0, gyro_noise_dps_rthz=0, accel_bias_mg=0,
+                          gyro_bias_dps=0)
+    r = SimRobot(seed=0, trace=False, imu=clean)
+    for cmd in (GOOD, (145.0, 165.0), (120.0, 150.0)):
+        o = r.perform(cmd)
+        assert abs(o.dx_cm - o.true_dx_cm) < 0.1
+        assert abs(o.dy_cm - o.true_dy_cm) < 0.1
+        assert abs(o.dheading_deg - o.true_dheading_deg) < 0.05

@@ -5,9 +5,14 @@ force (m/s^2, gravity included: +9.81 on z at rest) and angular velocity (rad/s)
 sensor frame. :class:`MPU6050Model` turns them into what the chip reports:
 
 * full-scale range: accel +-2/4/8/16 g, gyro +-250/500/1000/2000 deg/s (datasheet
-  register map 4.4/4.5; power-on default +-2 g and +-250 deg/s);
+  register map 4.4/4.5). The chip's power-on default +-2 g / +-250 deg/s saturates on
+  this robot: contact jolts reach 3.5 g (z) and the chassis pitches at up to 330 deg/s
+  (150 random strokes, 2 ms samples), and a clipped sample ruins the double integral
+  (up to 1.8 cm of error on good strokes). So the default here is +-8 g / +-500 deg/s,
+  whose 1-LSB steps (2.4 mg, 0.015 deg/s) are still well below the noise;
 * 16-bit two's complement: 16384 LSB/g at +-2 g, 131 LSB/(deg/s) at +-250 deg/s (datasheet
-  table 6.1/6.2), rounding and saturation at -32768..32767;
+  table 6.1/6.2; 4096 and 65.5 at +-8 g / +-500 deg/s), rounding and saturation at
+  -32768..32767;
 * white noise from the datasheet noise densities, accel 400 ug/sqrt(Hz), gyro
   0.005 deg/s/sqrt(Hz), over an equivalent noise bandwidth of half the sample rate
   (a DLPF set near Nyquist);
@@ -40,8 +45,8 @@ class MPU6050Config:
 
     Attributes:
         sample_hz: output data rate, Hz (1 kHz / (1 + SMPLRT_DIV) with the DLPF on).
-        accel_range_g: full scale, g (2, 4, 8 or 16).
-        gyro_range_dps: full scale, deg/s (250, 500, 1000 or 2000).
+        accel_range_g: full scale, g (2, 4, 8 or 16); 8 by default (see module doc).
+        gyro_range_dps: full scale, deg/s (250, 500, 1000 or 2000); 500 by default.
         accel_noise_ug_rthz: accel noise density, micro-g per sqrt(Hz) (datasheet 400).
         gyro_noise_dps_rthz: gyro noise density, deg/s per sqrt(Hz) (datasheet 0.005).
         accel_bias_mg: 1-sigma per-axis constant accel bias, mg (assumed, see module doc).
@@ -49,8 +54,8 @@ class MPU6050Config:
     """
 
     sample_hz: float = 500.0
-    accel_range_g: int = 2
-    gyro_range_dps: int = 250
+    accel_range_g: int = 8
+    gyro_range_dps: int = 500
     accel_noise_ug_rthz: float = 400.0
     gyro_noise_dps_rthz: float = 0.005
     accel_bias_mg: float = 10.0
@@ -66,7 +71,7 @@ class MPU6050Config:
 
     @property
     def accel_lsb_per_g(self) -> float:
-        return 32768.0 / self.accel_range_g  # 16384 at +-2 g
+        return 32768.0 / self.accel_range_g  # 16384 at +-2 g, 4096 at +-8 g
 
     @property
     def gyro_lsb_per_dps(self) -> float:

@@ -35,9 +35,9 @@ import numpy as np
 
 from .. import gaits
 from ..errors import BadInput, require
-from ..estimate import estimate_stroke
+from ..estimate import Estimate, StillRule, estimate_stroke
 from ..imu import MPU6050Config, MPU6050Model
-from .base import Outcome
+from .base import NAN, Outcome
 
 SERVO_OFFSET_DEG = 90.0  # servo angle = joint angle + 90 (see module doc)
 SERVOS = ("shoulder", "elbow")
@@ -46,6 +46,15 @@ TRACE_HZ = 50.0
 
 def model_path() -> str:
     return str(resources.files("onearm") / "assets" / "onearm.xml")
+
+
+def _rotate(q, v) -> tuple[float, float, float]:
+    """Vector ``v`` rotated by unit quaternion ``q`` (w, x, y, z), plain floats."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz,
+            vz + w * tz + x * ty - y * tx)
 
 
 def _yaw(q) -> float:
@@ -81,6 +90,22 @@ class SimPhysics:
         self._elbow_body = m.body("forearm").id
         self._acc = m.sensor_adr[m.sensor("accel").id]
         self._gyr = m.sensor_adr[m.sensor("gyro").id]
+        # the IMU as the integrated motion sees it (see read_imu): site offset and
+        # orientation in the chassis frame, the chassis free joint's addresses
+        site = m.site("imu").id
+        if m.site_bodyid[site] != self._chassis or m.jnt_type[m.body_jntadr[self._chassis]] != 0:
+            raise BadInput("model: the imu site must sit on the chassis, which needs a free joint")
+        self._site_r = m.site_pos[site].copy()
+        self._site_R = np.empty(9)
+        mujoco.mju_quat2Mat(self._site_R, m.site_quat[site])
+        self._site_R = self._site_R.reshape(3, 3)  # site axes in chassis axes
+        self._site_rotated = not np.allclose(self._site_R, np.eye(3))
+        jnt = m.body_jntadr[self._chassis]
+        self._fq = int(m.jnt_qposadr[jnt])
+        self._fv = int(m.jnt_dofadr[jnt])
+        self._gravity_f = tuple(float(g) for g in m.opt.gravity)
+        self._site_r_f = tuple(float(c) for c in self._site_r)
+        self._steps, self._cache = 0, (-2, None)
         self.home_deg = np.zeros(2)
         self.reset()
 
@@ -93,6 +118,7 @@ class SimPhysics:
         self.targets_deg = self.home_deg.copy()
         self.setpoint_deg = self.home_deg.copy()
         mj.mj_forward(self.model, self.data)
+        self._mark(reset=True)
         self.advance(0.3)  # let it sit on its contacts
         self.data.time = 0.0
 
@@ -105,7 +131,8 @@ class SimPhysics:
         s = np.empty(mj.mj_stateSize(self.model, spec))
         mj.mj_getState(self.model, self.data, s, spec)
         return {"mj_state": s.tolist(), "targets_deg": self.targets_deg.tolist(),
-                "setpoint_deg": self.setpoint_deg.tolist()}
+                "setpoint_deg": self.setpoint_deg.tolist(),
+                "imu_prev": list(self._prev_quat) + list(self._prev_vel)}
 
     def set_state(self, state: dict[str, Any]) -> None:
         mj = self._mj
@@ -114,6 +141,11 @@ class SimPhysics:
         self.targets_deg = np.asarray(state["targets_deg"], dtype=float)
         self.setpoint_deg = np.asarray(state["setpoint_deg"], dtype=float)
         mj.mj_forward(self.model, self.data)
+        prev = state.get("imu_prev")
+        self._mark(reset=True)
+        if prev is not None:
+            self._prev_quat = [float(c) for c in prev[:4]]
+            self._prev_vel = [float(c) for c in prev[4:]]
 
     # -- servos -----------------------------------------------------------------------
     def clamp_deg(self, angles_deg) -> np.ndarray:
@@ -144,13 +176,65 @@ class SimPhysics:
             self.setpoint_deg = self.setpoint_deg + np.clip(err, -max_step, max_step)
             ctrl = np.deg2rad(self.setpoint_deg - SERVO_OFFSET_DEG)
             d.ctrl[self._act] = np.clip(ctrl, self._ctrl_lo, self._ctrl_hi)
+            self._mark()
             mj.mj_step(m, d)
+            self._steps += 1
             if record is not None:
                 record(k)
         return n
 
+    def _mark(self, reset: bool = False) -> None:
+        """Remember the chassis orientation and velocity before a step (for read_imu)."""
+        if reset:
+            self._steps, self._cache = 0, (-2, None)
+        d = self.data
+        self._prev_quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
+        self._prev_vel = d.qvel[self._fv:self._fv + 6].tolist()
+
+    def _site_velocity(self, quat, vel) -> tuple[float, float, float]:
+        """World velocity of the IMU site for a free-joint state (quat wxyz; vel = world
+        linear velocity of the chassis origin, then angular velocity in the chassis
+        frame, MuJoCo's free-joint convention). Plain floats: it runs every step."""
+        rx, ry, rz = self._site_r_f
+        wx, wy, wz = vel[3:6]
+        u = (wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx)  # w x r, chassis frame
+        ux, uy, uz = _rotate(quat, u)
+        return vel[0] + ux, vel[1] + uy, vel[2] + uz
+
     def read_imu(self) -> tuple[np.ndarray, np.ndarray]:
-        """True specific force (m/s^2) and angular velocity (rad/s) at the IMU site."""
+        """True specific force (m/s^2) and angular velocity (rad/s) at the IMU site.
+
+        Both are those of the motion the integrator actually produced over the last
+        physics step: specific force = (site velocity now - site velocity before the
+        step) / dt - gravity, in the site frame; rate = the chassis angular velocity
+        now. MuJoCo's own ``accelerometer``/``gyro`` sensors report the explicit
+        acceleration ``qacc`` at the start of the step, which the ``implicitfast``
+        integrator does not follow (its implicit actuator/joint damping couples into
+        the chassis): at the off-centre site their double integral misses the chassis
+        motion by ~0.7 cm per good stroke (docs/simulator.md). A real accelerometer
+        measures the motion that happens, so this one does too.
+        """
+        d = self.data
+        quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
+        vel = d.qvel[self._fv:self._fv + 6].tolist()
+        v1 = self._site_velocity(quat, vel)
+        if self._cache[0] == self._steps - 1:  # read right after the previous step
+            v0 = self._cache[1]
+        else:
+            v0 = self._site_velocity(self._prev_quat, self._prev_vel)
+        self._cache = (self._steps, v1)
+        gx, gy, gz = self._gravity_f
+        f = ((v1[0] - v0[0]) / self.dt - gx, (v1[1] - v0[1]) / self.dt - gy,
+             (v1[2] - v0[2]) / self.dt - gz)
+        w0, x0, y0, z0 = quat
+        f_body = np.array(_rotate((w0, -x0, -y0, -z0), f))  # world -> chassis axes
+        w_body = np.array(vel[3:6])
+        if self._site_rotated:
+            return self._site_R.T @ f_body, self._site_R.T @ w_body
+        return f_body, w_body
+
+    def read_mujoco_sensors(self) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's ``accelerometer`` and ``gyro`` at the IMU site (see :meth:`read_imu`)."""
         sd = self.data.sensordata
         return sd[self._acc:self._acc + 3].copy(), sd[self._gyr:self._gyr + 3].copy()
 
@@ -216,7 +300,13 @@ class SimRobot:
 
     # -- the stroke -------------------------------------------------------------------
     def perform(self, angles_deg) -> Outcome:
-        """One stroke towards ``angles_deg`` (shoulder, elbow; degrees, clamped)."""
+        """One stroke towards ``angles_deg`` (shoulder, elbow; degrees, clamped).
+
+        The stroke ends when the IMU reads the robot as still (:meth:`onearm.gaits.
+        Stroke.wait_still`, :class:`onearm.estimate.StillRule`). If it is still moving
+        after the gait's ``max_settle_s``, the stroke is unmeasurable: ``dx_cm``,
+        ``dy_cm`` and ``dheading_deg`` are NaN (the ``true_*`` fields are filled as
+        always); learners skip such strokes."""
         if self._closed:
             raise BadInput("the simulated robot is closed: make a new SimRobot")
         ph = self.physics
@@ -252,11 +342,29 @@ class SimRobot:
             ph.advance(dur, rec)
             if name == "sweep":
                 reached = ph.servo_deg()  # the commanded pose, as far as the servos got
-        acc = np.reshape(acc, (-1, 3))
-        gyr = np.reshape(gyr, (-1, 3))
-        a_meas, g_meas = self.imu.measure(acc, gyr)
-        est = estimate_stroke(a_meas, g_meas, fs, self.gait.rest_start_s, self.gait.rest_end_s,
-                              method=self.estimator)
+        # hold home until the IMU (as the robot reads it) says it is still, as the Pi does
+        a_meas: list[np.ndarray] = []
+        g_meas: list[np.ndarray] = []
+
+        def measured() -> tuple[np.ndarray, np.ndarray]:
+            done = sum(len(x) for x in a_meas)
+            if len(acc) > done:
+                am, gm = self.imu.measure(np.reshape(acc[done:], (-1, 3)),
+                                          np.reshape(gyr[done:], (-1, 3)))
+                a_meas.append(am)
+                g_meas.append(gm)
+            return np.concatenate(a_meas), np.concatenate(g_meas)
+
+        rule = StillRule.for_imu(self.imu.config, window_s=self.gait.rest_end_s)
+        still = self.gait.wait_still(
+            lambda: rule.stroke_is_still(*measured(), fs, self.gait.rest_start_s),
+            lambda dt: ph.advance(dt, rec))
+        a_all, g_all = measured()
+        if still:
+            est = estimate_stroke(a_all, g_all, fs, self.gait.rest_start_s,
+                                  self.gait.rest_end_s, method=self.estimator)
+        else:  # still moving after max_settle_s: the zero-velocity update cannot hold
+            est = Estimate(NAN, NAN, NAN)
         x1, y1, yaw1 = ph.chassis_pose()
         c, s = math.cos(yaw0), math.sin(yaw0)
         dxw, dyw = x1 - x0, y1 - y0
