@@ -160,7 +160,7 @@ def plot(results: list[dict], labels: list[str], threshold: float, best: float,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.8))
+    fig, ax = plt.subplots(figsize=(10, 4.8))
     for label in labels:
         c = np.array([r["curve"] for r in results if r["label"] == label], dtype=float)
         c = np.where(np.isfinite(c), c, np.nan)
@@ -172,7 +172,7 @@ def plot(results: list[dict], labels: list[str], threshold: float, best: float,
     ax.set_xlabel("trials (strokes, probes included)")
     ax.set_ylabel("best true dx so far, cm (heading in tolerance)")
     ax.set_title("Crawl learning on the MuJoCo robot: median over seeds")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
