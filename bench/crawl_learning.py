@@ -50,8 +50,20 @@ LEARNERS: dict[str, tuple[str, object]] = {
 }
 
 
+def _sim_key() -> str:
+    """Hash of the files that decide a stroke's true motion: a changed model re-runs the grid."""
+    import hashlib
+
+    pkg = ROOT / "src" / "onearm"
+    h = hashlib.sha256()
+    for rel in ("robots/sim.py", "gaits.py", "assets/onearm.xml"):
+        h.update((pkg / rel).read_bytes())
+    return h.hexdigest()[:12]
+
+
 def grid_best(heading_tol: float, step: float = 5.0) -> dict:
-    path = Path(tempfile.gettempdir()) / f"onearm_grid_step{step:g}_heading{heading_tol:g}.json"
+    path = (Path(tempfile.gettempdir())
+            / f"onearm_grid_step{step:g}_heading{heading_tol:g}_{_sim_key()}.json")
     if path.exists():
         return json.loads(path.read_text())
     from onearm.robots.sim import grid_search
@@ -181,6 +193,16 @@ def plot(results: list[dict], labels: list[str], threshold: float, best: float,
     os.replace(tmp, path)
 
 
+def _commit() -> str:
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
@@ -198,6 +220,7 @@ def main() -> None:
     best = grid_best(args.heading_tol)
     threshold = 0.9 * best["dx_cm"]
     print(f"command: {' '.join([Path(sys.executable).name, *sys.argv])}")
+    print(f"commit: {_commit()}, sim files {_sim_key()}")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.processor() or ''}"
           f" Python {platform.python_version()}, {args.jobs} processes")
     print(f"grid best (step {best['grid_step_deg']:g} deg, {best['strokes']} strokes, "
