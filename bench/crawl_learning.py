@@ -38,12 +38,15 @@ ROBOT_STREAM = 1  # onearm.factory.ROBOT_STREAM: the robot's noise stream per se
 
 #: label -> ("onearm", RunConfig overrides) or ("baseline", name)
 LEARNERS: dict[str, tuple[str, object]] = {
-    "onearm (crawl defaults: H20, lm, model)": ("onearm", {}),
+    "onearm (crawl defaults: H20, gd lr 0.03, model gradient, explore 16, trust region)": (
+        "onearm", {}),
+    "onearm, lm lr 0.01": ("onearm", {"optimizer": "lm", "lr": 0.01, "max_step": 0.05,
+                                      "probe_step": 0.1}),
+    "onearm, no exploration": ("onearm", {"explore_strokes": 0}),
     "onearm, gradient fd": ("onearm", {"gradient": "fd"}),
     "onearm, gradient spsa": ("onearm", {"gradient": "spsa"}),
-    "onearm, paper: H20, gd, lr 0.3": ("onearm", {"optimizer": "gd", "lr": 0.3,
-                                                    "max_step": 0.25}),
-    "onearm, H20, gd, lr 0.03": ("onearm", {"optimizer": "gd", "lr": 0.03, "max_step": 0.25}),
+    "onearm, paper: H20, gd, lr 0.3, no exploration or trust region": (
+        "onearm", {"optimizer": "gd", "lr": 0.3, "explore_strokes": 0, "trust_region": False}),
     "Q-learning (CS188 style, 9x9)": ("baseline", "qlearning"),
     "CMA-ES": ("baseline", "cmaes"),
     "random search": ("baseline", "random"),
@@ -93,7 +96,8 @@ def run_onearm(overrides: dict, seed: int, budget: int, heading_tol: float):
 
     cfg = RunConfig.from_dict(dict(robot="sim", task="crawl", required_dx_cm=None,
                                    heading_tolerance_deg=heading_tol, seed=seed,
-                                   max_generations=10 * budget, **overrides))
+                                   max_generations=10 * budget, patience=budget,
+                                   **overrides))
     robot = RecordingRobot(_robot(seed), budget)
     amap = make_angle_map(cfg, robot)
     task = make_task(cfg, amap, robot)

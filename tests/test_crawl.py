@@ -121,11 +121,10 @@ def test_flat_response_widens_the_probe():
 
 
 def crawl_config(**kw):
-    d = dict(robot="sim", task="crawl", hidden=20, lr=0.01, optimizer="lm", max_step=0.1,
-             tolerance=0.5, required_dx_cm=3.0, heading_tolerance_deg=2.0, seed=0,
-             max_generations=150)
+    """The crawl task's defaults (as on the CLI), heading within 2 degrees."""
+    d = dict(task="crawl", heading_tolerance_deg=2.0, seed=0, max_generations=150)
     d.update(kw)
-    return RunConfig(**d)
+    return RunConfig.from_dict(d)
 
 
 def test_crawl_on_a_known_response_converges_and_counts_every_stroke(tmp_path):
@@ -135,14 +134,15 @@ def test_crawl_on_a_known_response_converges_and_counts_every_stroke(tmp_path):
     rows = read_rows(tmp_path / "r")
     assert res.status == "converged"
     assert res.trials == robot.strokes == int(rows[-1]["trials"])
-    assert sum(int(r["probes"]) for r in rows) + len(rows) == robot.strokes
+    explored = 16 + 2  # the Latin hypercube, then its two best once more
+    assert sum(int(r["probes"]) for r in rows) + len(rows) + explored == robot.strokes
     assert abs(float(rows[-1]["true_dx_cm"]) - 3.0) < 0.5
 
 
 def test_crawl_as_far_as_possible_climbs_to_the_peak(tmp_path):
     robot = AnalyticRobot(noise=0.05)
     task = Crawl(None, 0.1, 2.0)
-    res = train(crawl_config(required_dx_cm=None, max_generations=80), tmp_path / "r",
+    res = train(crawl_config(required_dx_cm="max", max_generations=80), tmp_path / "r",
                 parts=(AMAP, robot, task))
     rows = read_rows(tmp_path / "r")
     best = max(float(r["true_dx_cm"]) for r in rows)
@@ -153,7 +153,8 @@ def test_crawl_as_far_as_possible_climbs_to_the_peak(tmp_path):
 def test_turn_task(tmp_path):
     robot = AnalyticRobot(noise=0.02)
     task = Turn(-1.5, 0.2)
-    res = train(crawl_config(task="turn"), tmp_path / "r", parts=(AMAP, robot, task))
+    res = train(crawl_config(task="turn", explore_strokes=0), tmp_path / "r",
+                parts=(AMAP, robot, task))
     assert res.status == "converged"
     assert abs(res.error[0]) <= 0.2
 
@@ -223,7 +224,7 @@ def test_sim_learns_to_crawl_from_the_imu_alone(tmp_path, seed):
 
 
 def test_sim_run_resumes_exactly(tmp_path):
-    cfg = crawl_config(seed=3, max_generations=12, tolerance=0.01)
+    cfg = crawl_config(seed=3, max_generations=12, tolerance=1e-9)  # runs all 12
     full = train(cfg, tmp_path / "full")
     short = dataclasses.replace(cfg, max_generations=5)
     train(short, tmp_path / "part")

@@ -74,6 +74,8 @@ def _add_train(sub) -> None:
                    help="start from this saved network.json instead of random weights")
     p.add_argument("--gradient", help="physical tasks: model (default), fd or spsa")
     p.add_argument("--probe-step", type=_number, help="physical tasks: probe size, network units")
+    p.add_argument("--explore", type=_whole, dest="explore_strokes",
+                   help="physical tasks: exploration strokes before generation 1 (default 16)")
     p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML")
     p.add_argument("--emulate", action="store_true", default=None,
                    help="pi: run the whole Pi stack against emulated devices")
@@ -114,7 +116,8 @@ COMMAND_MODULES: tuple[str, ...] = ("onearm.hwcli", "onearm.sweep", "onearm.anim
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
                 "max_generations", "optimizer", "schedule", "decay", "angle_range",
                 "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
-                "init_network", "gradient", "probe_step", "robot_config", "emulate")
+                "init_network", "gradient", "probe_step", "explore_strokes", "robot_config",
+                "emulate")
 
 
 def _config_from_args(args) -> Any:

@@ -24,12 +24,13 @@ TASKS = ("target", "crawl", "turn")
 #: files) to settings not given. The dataclass defaults are those of ``target`` (the
 #: paper's Case 1). Physical tasks learn from noisy measured motion with an estimated
 #: gradient, where the paper's robot used H = 20 (section 4); measured in BENCHMARKS.md.
+_PHYSICAL = {"robot": "sim", "hidden": 20, "lr": 0.03, "optimizer": "gd", "tolerance": 0.5,
+             "max_generations": 200, "explore_strokes": 16, "probe_step": 0.05,
+             "trust_region": True}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "target": {},
-    "crawl": {"robot": "sim", "hidden": 20, "lr": 0.01, "optimizer": "lm", "max_step": 0.1,
-              "tolerance": 0.5, "max_generations": 200},
-    "turn": {"robot": "sim", "hidden": 20, "lr": 0.01, "optimizer": "lm", "max_step": 0.1,
-             "tolerance": 0.5, "max_generations": 200},
+    "crawl": dict(_PHYSICAL),
+    "turn": dict(_PHYSICAL),
 }
 
 
@@ -117,6 +118,22 @@ class RunConfig:
     """Physical tasks: size of a probe stroke's change of the outputs, network units
     (0.05 of the servo range: 9 degrees on 0..180)."""
 
+    explore_strokes: int = 0
+    """Physical tasks: exploration strokes spread over the servo box before generation 1
+    (each a counted trial); the network then starts from the best of them."""
+
+    patience: int = 20
+    """``crawl`` with ``required_dx_cm = None``: generations without an improvement
+    above the tolerance after which the run has converged."""
+
+    trust_region: bool = False
+    """Go back to the network of the best stroke after a much worse one, halving the step
+    (see ``learn.TrustRegion``); on by default for physical tasks."""
+
+    trust_margin: float = 0.5
+    """How much worse than the best (loss units: about cm for ``crawl``) a stroke must be
+    for the trust region to go back."""
+
     robot_config: str | None = None
     """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
 
@@ -143,6 +160,11 @@ class RunConfig:
             raise BadInput(f"momentum {self.momentum!r} is invalid: give a number in [0, 1)")
         _number("turn_deg", self.turn_deg, "--turn -3")
         _positive("max_step", self.max_step, "max_step = 0.25")
+        _int("explore_strokes", self.explore_strokes, 0, "--explore 16")
+        _int("patience", self.patience, 1, "patience = 20")
+        _positive("trust_margin", self.trust_margin, "trust_margin = 0.5")
+        if not isinstance(self.trust_region, bool):
+            raise BadInput(f"trust_region {self.trust_region!r} is invalid: give true or false")
         _choice("gradient", self.gradient, ("model", "fd", "spsa"))
         _positive("probe_step", self.probe_step, "--probe-step 0.05")
         if self.probe_step >= 0.5:

@@ -199,6 +199,9 @@ class _PhysicalTask:
         self._probes = counted[0]
         return jac.T @ self.loss_gradient(self.response.motion(outcome))
 
+    def observe(self, y, outcome: Outcome) -> None:
+        self.response.add(np.asarray(y, dtype=float), outcome)
+
     def row(self, outcome: Outcome) -> dict[str, float]:
         r = {f: float(getattr(outcome, f)) for f in MEASURED + TRUE}
         r["probes"] = self._probes
@@ -236,12 +239,12 @@ class Crawl(_PhysicalTask):
         self.required = None if required_dx_cm is None else float(required_dx_cm)
         self.tol, self.htol = float(tolerance_cm), float(heading_tolerance_deg)
         self.patience = patience
-        self.history: list[float] = []  # measured dx of in-tolerance-heading strokes (most)
+        self.history: list[float] = []  # measured dx of each generation's stroke ("most")
+        self._last_dx = math.nan
 
     def error(self, outcome: Outcome) -> np.ndarray:
         req = self.required
-        if req is None:
-            self.history.append(float(outcome.dx_cm))
+        self._last_dx = float(outcome.dx_cm)
         return np.array([math.nan if req is None else req - outcome.dx_cm,
                          -float(outcome.dheading_deg)])
 
@@ -249,6 +252,7 @@ class Crawl(_PhysicalTask):
         heading_ok = abs(error[1]) <= self.htol
         if self.required is not None:
             return bool(abs(error[0]) <= self.tol and heading_ok)
+        self.history.append(self._last_dx)  # called once per generation, by the loop
         h, p = np.asarray(self.history), self.patience
         if not heading_ok or len(h) <= p or not np.isfinite(h[-1]) or np.all(np.isnan(h[:-p])):
             return False
@@ -263,8 +267,9 @@ class Crawl(_PhysicalTask):
         self.history = [float(v) for v in state["history"]]
 
     def loss(self, error: np.ndarray) -> float:
-        return float(0.5 * (0.0 if math.isnan(error[0]) else error[0] ** 2)
-                     + 0.5 * (error[1] / self.htol) ** 2)
+        """Of the stroke whose :meth:`error` was computed last."""
+        dx_term = -self._last_dx if self.required is None else 0.5 * error[0] ** 2
+        return float(dx_term + 0.5 * (error[1] / self.htol) ** 2)
 
     def loss_gradient(self, o: np.ndarray) -> np.ndarray:
         dx, dh = o

@@ -57,5 +57,5 @@ def make_task(config: RunConfig, amap: AngleMap, robot: Robot) -> Task:
                        "(or pi); the kinematic robot only sets angles")
     if config.task == "crawl":
         return Crawl(config.required_dx_cm, config.tolerance, config.heading_tolerance_deg,
-                     config.gradient, config.probe_step)
+                     config.gradient, config.probe_step, config.patience)
     return Turn(config.turn_deg, config.tolerance, config.gradient, config.probe_step)

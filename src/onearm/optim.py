@@ -111,16 +111,20 @@ class GradientDescent:
 
     def __init__(self, schedule: Schedule, **_):
         self.schedule = schedule
+        self.scale = 1.0  # trust-region factor on the step (see learn.TrustRegion)
+
+    def lr(self, generation: int) -> float:
+        return self.scale * self.schedule.lr(generation)
 
     def step(self, net: Network, x, grad_y: np.ndarray, generation: int) -> None:
-        lr = self.schedule.lr(generation)
-        net.set_params(net.get_params() - lr * net.backprop(x, grad_y))
+        net.set_params(net.get_params() - self.lr(generation) * net.backprop(x, grad_y))
 
     def get_state(self) -> dict[str, Any]:
-        return {"schedule": self.schedule.get_state()}
+        return {"schedule": self.schedule.get_state(), "scale": self.scale}
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.schedule.set_state(state["schedule"])
+        self.scale = state.get("scale", 1.0)
 
 
 class Momentum(GradientDescent):
@@ -138,17 +142,16 @@ class Momentum(GradientDescent):
         # equivalent reformulation that only needs the gradient at the current point.
         theta = net.get_params()
         g = net.backprop(x, grad_y)
-        lr = self.schedule.lr(generation)
+        lr = self.lr(generation)
         v_prev = np.zeros_like(theta) if self.v is None else self.v
         self.v = self.mu * v_prev - lr * g
         net.set_params(theta - self.mu * v_prev + (1.0 + self.mu) * self.v)
 
     def get_state(self):
-        return {"schedule": self.schedule.get_state(),
-                "v": None if self.v is None else self.v.tolist()}
+        return {**super().get_state(), "v": None if self.v is None else self.v.tolist()}
 
     def set_state(self, state):
-        self.schedule.set_state(state["schedule"])
+        super().set_state(state)
         self.v = None if state["v"] is None else np.asarray(state["v"], dtype=float)
 
 
@@ -175,15 +178,15 @@ class Adam(GradientDescent):
         self.s = self.beta2 * self.s + (1 - self.beta2) * g * g
         m_hat = self.m / (1 - self.beta1 ** self.t)
         s_hat = self.s / (1 - self.beta2 ** self.t)
-        net.set_params(theta - self.schedule.lr(generation) * m_hat / (np.sqrt(s_hat) + self.eps))
+        net.set_params(theta - self.lr(generation) * m_hat / (np.sqrt(s_hat) + self.eps))
 
     def get_state(self):
-        return {"schedule": self.schedule.get_state(), "t": self.t,
+        return {**super().get_state(), "t": self.t,
                 "m": None if self.m is None else self.m.tolist(),
                 "s": None if self.s is None else self.s.tolist()}
 
     def set_state(self, state):
-        self.schedule.set_state(state["schedule"])
+        super().set_state(state)
         self.t = state["t"]
         self.m = None if state["m"] is None else np.asarray(state["m"], dtype=float)
         self.s = None if state["s"] is None else np.asarray(state["s"], dtype=float)
@@ -206,7 +209,8 @@ class LevenbergMarquardt(GradientDescent):
 
     def step(self, net, x, grad_y, generation) -> None:
         dy = -self.schedule.lr(generation) * np.asarray(grad_y, dtype=float)
-        dy = np.clip(dy, -self.max_step, self.max_step)
+        cap = self.scale * self.max_step
+        dy = np.clip(dy, -cap, cap)
         jac = net.jacobian(x)
         a = jac @ jac.T + self.damping * np.eye(len(dy))
         net.set_params(net.get_params() + jac.T @ np.linalg.solve(a, dy))

@@ -54,6 +54,10 @@ class Task(Protocol):
         """Values of ``extra_columns`` for this generation."""
         ...
 
+    def observe(self, y: np.ndarray, outcome: Outcome) -> None:
+        """A stroke made outside the generations (exploration), for the task to learn from."""
+        ...
+
     def get_state(self) -> dict[str, Any]:
         ...
 
@@ -107,6 +111,9 @@ class TargetAngles:
 
     def row(self, outcome: Outcome) -> dict[str, float]:
         return {c: float(v) for c, v in zip(self.extra_columns, self.target_deg)}
+
+    def observe(self, y, outcome) -> None:
+        pass
 
     def get_state(self) -> dict[str, Any]:
         return {}

@@ -66,8 +66,10 @@ class MPU6050:
     Args:
         bus: smbus2-like bus (see module docstring).
         address: 0x68 (AD0 low) or 0x69 (AD0 high).
-        accel_range_g: full scale, ±g: 2, 4, 8 or 16.
-        gyro_range_dps: full scale, ±°/s: 250, 500, 1000 or 2000.
+        accel_range_g: full scale, ±g: 2, 4, 8 or 16. Default 8: the arm's contacts jolt
+            the chassis to about 3.5 g, which clips at ±2 g (measured in the simulator).
+        gyro_range_dps: full scale, ±°/s: 250, 500, 1000 or 2000. Default 500: pitch rates
+            reach about 330 °/s.
         dlpf: digital low-pass setting 0..6 (CONFIG bits 2:0; 3 = 44 Hz accel / 42 Hz gyro).
             0 (and 7) turn it off, which puts the gyro output rate at 8 kHz.
         sample_rate_hz: desired sample rate, Hz; SMPLRT_DIV = base/rate - 1 with base
@@ -77,8 +79,8 @@ class MPU6050:
         sleep: ``sleep(dt_s)``; injectable so emulated time passes in tests.
     """
 
-    def __init__(self, bus, address: int = 0x68, accel_range_g: int = 2,
-                 gyro_range_dps: int = 250, dlpf: int = 3, sample_rate_hz: float = 200.0,
+    def __init__(self, bus, address: int = 0x68, accel_range_g: int = 8,
+                 gyro_range_dps: int = 500, dlpf: int = 3, sample_rate_hz: float = 200.0,
                  retries: int = 6, backoff_s: float = 0.001,
                  sleep: Callable[[float], None] = time.sleep):
         if address not in (0x68, 0x69):
