@@ -165,6 +165,7 @@ def test_mp4_needs_ffmpeg(tmp_path, capsys, monkeypatch):
 def test_sim_run_replayed(tmp_path, capsys):
     pytest.importorskip("mujoco")
     code, _, err = run(capsys, "train", "--task", "crawl", "--max-generations", "2", "--quiet",
+                       "--tolerance", "0.0001", "--explore", "0",  # starts at the origin
                        "--out", tmp_path / "c")
     assert code in (0, 3), err
     run_ = A.load(tmp_path / "c")
