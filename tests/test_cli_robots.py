@@ -19,7 +19,7 @@ def test_sim_crawl_with_defaults_then_report(tmp_path, capsys):
     code, out, err = run(capsys, "train", "--task", "crawl", "--out", str(tmp_path / "r"))
     assert code == 0, err
     code, out, _ = run(capsys, "report", str(tmp_path / "r"))
-    assert code == 0 and "dx true (cm)" in out and "distance 3 cm per stroke" in out
+    assert code == 0 and "dx true (cm)" in out and "distance 4 cm per stroke" in out
     assert (tmp_path / "r" / "report" / "evolution.png").exists()
 
 

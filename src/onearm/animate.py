@@ -263,7 +263,7 @@ def caption(run: Run, s: Stroke) -> str:
         a, b = _num(row, "servo1_deg"), _num(row, "servo2_deg")
     else:
         a, b = (s.angles_deg + [math.nan, math.nan])[:2]
-    head = f"generation {s.generation}" + (f" (probe {s.number})" if s.kind != "main" else "")
+    head = f"generation {s.generation}" + (f" ({s.kind} {s.number})" if s.kind != "main" else "")
     text = f"{head} — shoulder {a:.1f}°, elbow {b:.1f}°"
     if s.kind == "main":
         dx, tdx = _num(row, "dx_cm"), _num(row, "true_dx_cm")
@@ -622,7 +622,7 @@ def add_commands(sub) -> dict[str, Any]:
     p.add_argument("--max-frames", type=int, default=MAX_FRAMES,
                    help=f"subsample the trace to at most this many frames (default {MAX_FRAMES})")
     p.add_argument("--probes", action="store_true",
-                   help="also show the probe strokes the learner made to estimate gradients")
+                   help="also show the exploration and probe strokes (every stroke the robot made)")
     return {"animate": _cmd_animate}
 
 

@@ -65,7 +65,7 @@ def _add_train(sub) -> None:
     p.add_argument("--input", type=_number, dest="input_value",
                    help="value of the input neuron (default: random, seeded)")
     p.add_argument("--distance", type=_distance, dest="required_dx_cm",
-                   help="crawl: required forward cm per stroke, or max (default 3)")
+                   help="crawl: required forward cm per stroke, or max (default 4)")
     p.add_argument("--heading-tolerance", type=_number, dest="heading_tolerance_deg",
                    help="crawl: heading change allowed per stroke, degrees (default 5)")
     p.add_argument("--turn", type=_number, dest="turn_deg",
@@ -194,7 +194,8 @@ def _print_result(result) -> int:
     cols = "  ".join(f"servo{k + 1} {a:.3f} deg" for k, a in enumerate(result.angles_deg))
     errs = "  ".join(f"{e:.3f}" for e in result.error)
     if result.status == "converged":
-        print(f"trained in {result.generations} generations ({result.trials} strokes): {cols}; "
+        gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
+        print(f"trained in {gens} ({result.trials} strokes): {cols}; "
               f"error {errs}")
         print(f"network saved to {result.run_dir / 'network.json'}; "
               f"report: onearm report {result.run_dir}")

@@ -94,7 +94,7 @@ class RunConfig:
     """Value of the input neuron; ``None`` draws it uniformly in [0, 1) from the seeded
     generator once at the start (the paper: "a random input is generated")."""
 
-    required_dx_cm: float | None = 3.0
+    required_dx_cm: float | None = 4.0
     """``crawl``: required forward displacement per stroke in cm, as the robot measures it;
     ``None`` (``"max"`` in TOML, ``--distance max``) asks for the most it can do."""
 
@@ -172,7 +172,7 @@ class RunConfig:
         if self.input_value is not None:
             _number("input_value", self.input_value, "--input 0.5")
         if self.required_dx_cm is not None:
-            _number("required_dx_cm", self.required_dx_cm, "--distance 3")
+            _number("required_dx_cm", self.required_dx_cm, "--distance 4")
         if (not isinstance(self.target, (list, tuple)) or len(self.target) != 2):
             raise BadInput(f"target {self.target!r} is invalid: give two angles in degrees, "
                            "e.g. --target 90 120")

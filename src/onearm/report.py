@@ -53,11 +53,12 @@ def table_columns(meta: dict) -> list[str]:
 def _cell(v: str) -> str:
     if v == "":
         return ""
+    if v.lstrip("-").isdigit():  # counts: generations, strokes
+        return v
     try:
-        x = float(v)
+        return f"{float(v):.3f}"
     except ValueError:
         return v
-    return f"{x:.3f}" if not x.is_integer() or abs(x) < 1e6 else v
 
 
 def generation_table(meta: dict, rows: list[dict[str, str]]) -> str:
