@@ -46,6 +46,35 @@ def compute_us(hidden: int, optimizer: str, n: int) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def crawl_compute_us(n: int) -> float:
+    """A crawl generation's learner compute with the online response model (H = 20, gd):
+    the local fit over the recent strokes, backprop and the step; strokes are synthetic
+    (a smooth response) and cost nothing here."""
+    from onearm.crawl import Crawl
+    from onearm.robots.base import Outcome
+
+    rng = np.random.default_rng(0)
+    net = Network.random(20, rng)
+    amap = AngleMap.preset("servo")
+    task = Crawl(4.0, 1e-9, 5.0)
+    opt = make_optimizer("gd", 0.03)
+
+    def stroke(y):
+        a = amap.denormalize(y)
+        dx = 4 - 4 * ((a[0] - 140) / 60) ** 2 - 3 * ((a[1] - 150) / 70) ** 2
+        return Outcome(angles_deg=a, dx_cm=dx + rng.normal(0, 0.05), dheading_deg=0.03 * (a[0] - 140))
+
+    x = 0.5
+    t0 = time.perf_counter()
+    for g in range(1, n + 1):
+        y = net.forward(x)
+        out = stroke(y)
+        err = task.error(out)
+        opt.step(net, x, task.output_gradient(y, out, err, stroke, rng), g)
+        task.row(out)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
 def loop_us(hidden: int, optimizer: str, n: int, folder: str | None) -> float:
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         cfg = RunConfig(hidden=hidden, lr=0.8 if optimizer != "adam" else 0.1, tolerance=1e-9,
@@ -76,6 +105,8 @@ def main() -> None:
             med = {k: float(np.median(v)) for k, v in res.items()}
             print(f"| {hidden} | {opt} | {med['c']:.1f} | {med['m']:.0f} | {med['d']:.0f} |",
                   flush=True)
+    crawl = float(np.median([crawl_compute_us(args.generations // 4) for _ in range(args.repeats)]))
+    print(f"| 20 | gd, crawl task (online response model) | {crawl:.0f} | | |")
 
 
 if __name__ == "__main__":
