@@ -60,3 +60,14 @@ def test_check_names_what_is_missing_here(capsys):
     code, out, _ = run(capsys, "check")
     # this machine is not a Pi: I2C and the PWM overlay are missing, each with its fix
     assert code == 4 and "dtparam=i2c_arm=on" in out and "dtoverlay=pwm-2chan" in out
+
+
+@pytest.mark.skipif(__import__("os").path.exists("/dev/i2c-1"), reason="this machine has I2C")
+def test_real_pi_without_i2c_is_a_one_line_hardware_error(tmp_path, capsys):
+    from pathlib import Path
+
+    example = Path(__file__).parents[1] / "examples" / "pi.toml"
+    code, _, err = run(capsys, "train", "--robot", "pi", "--robot-config", str(example),
+                       "--task", "crawl", "--out", str(tmp_path / "r"))
+    assert code == 4 and err.count("\n") == 1 and "onearm check" in err
+    assert not (tmp_path / "r").exists()

@@ -198,3 +198,46 @@ def test_emulated_stroke_ends_still_by_the_simulators_rule():
     assert np.isnan(out.dx_cm) and np.isnan(out.dy_cm) and np.isnan(out.dheading_deg)
     assert np.isfinite(out.true_dx_cm)
     short.close()
+
+
+# --- a fault in the middle of training, then --resume -------------------------------
+
+def test_fault_during_training_stops_safely_and_the_run_resumes(tmp_path):
+    pytest.importorskip("mujoco")
+    from onearm.config import RunConfig
+    from onearm.factory import make_angle_map, make_task
+    from onearm.learn import train
+    from onearm.runlog import read_rows
+
+    cfg = RunConfig.from_dict(dict(robot="pi", emulate=True, task="crawl", seed=2,
+                                   tolerance=1e-9, max_generations=6, explore_strokes=2))
+    strokes = {"n": 0}
+    robot = PiRobot.emulated(seed=2, pwm_root=tmp_path / "pwm")
+    tree, bus = robot.devices["tree"], robot.devices["bus"]
+    perform = robot.perform
+
+    def perform_then_fail(angles):
+        strokes["n"] += 1
+        if strokes["n"] == 10:  # the IMU stops answering in the 10th stroke
+            bus.stop_after(40)
+        return perform(angles)
+
+    robot.perform = perform_then_fail
+    amap = make_angle_map(cfg, robot)
+    run = tmp_path / "run"
+    with pytest.raises(HardwareError) as e:
+        try:
+            train(cfg, run, parts=(amap, robot, make_task(cfg, amap, robot)))
+        finally:
+            robot.close()
+    assert "\n" not in str(e.value)
+    for ch in (0, 1):  # servos at rest, then released (no pulse)
+        pulses = [p for _, c, p in tree.history if c == ch]
+        assert pulses[-1] == 0 and pulses[-2] == pytest.approx(REST_US[ch], abs=0.01)
+    done = read_rows(run)
+    assert 1 <= len(done) < 6 and not (run / "result.json").exists()
+    # resume on a healthy robot: no generation lost or repeated
+    res = train(None, run, resume=True)
+    gens = [int(r["generation"]) for r in read_rows(run)]
+    assert gens == list(range(1, 7)) and res.generations == 6
+    assert [r["servo1_deg"] for r in read_rows(run)[:len(done)]] == [r["servo1_deg"] for r in done]

@@ -98,7 +98,12 @@ class PiRobot:
         closers: list[Callable[[], None]] = []
         if bus is None:
             smbus2 = require("smbus2", "pi")
-            bus = smbus2.SMBus(int(imu_cfg.get("bus", 1)))
+            n = int(imu_cfg.get("bus", 1))
+            try:
+                bus = smbus2.SMBus(n)
+            except OSError as exc:
+                raise HardwareError(f"cannot open I2C bus {n} (/dev/i2c-{n}: {exc.strerror}): "
+                                    "run onearm check for the fix") from None
             closers.append(bus.close)
         try:
             outputs = make_outputs(pwm, cfgs, clock, pwm_root=pwm_root, closers=closers)
