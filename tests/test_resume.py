@@ -94,3 +94,23 @@ def test_resume_of_a_finished_run_changes_nothing(tmp_path, reference):
 def test_resume_refuses_other_settings(tmp_path, reference):
     p = cli("train", "--resume", str(reference), "--lr", "0.3")
     assert p.returncode == 2 and "saved config" in p.stderr
+
+
+@pytest.mark.parametrize("tamper", [
+    lambda t: t[: len(t) // 2],                               # truncated
+    lambda t: t.replace('"lr": 0.5', '"lr": -1'),             # an invalid value
+    lambda t: t.replace('"hidden": 3', '"hidden": "three"'),  # a wrong type
+])
+def test_resume_refuses_a_tampered_config(tmp_path, reference, tamper):
+    import shutil
+
+    d = tmp_path / "t"
+    shutil.copytree(reference, d)
+    (d / "result.json").unlink()
+    before = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
+    (d / "config.json").write_text(tamper((d / "config.json").read_text()))
+    p = cli("train", "--resume", str(d))
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "config.json" in p.stderr
+    after = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
+    assert {k: v for k, v in after.items() if k != "config.json"} == \
+        {k: v for k, v in before.items() if k != "config.json"}
