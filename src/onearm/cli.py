@@ -110,7 +110,8 @@ def parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_commands(subparsers) -> {name: handler}``,
 #: where ``handler(args) -> exit code``. They must import nothing heavy at module level.
-COMMAND_MODULES: tuple[str, ...] = ("onearm.hwcli", "onearm.sweep", "onearm.animate")
+COMMAND_MODULES: tuple[str, ...] = ("onearm.hwcli", "onearm.sweep", "onearm.animate",
+                                     "onearm.reach")
 
 
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",

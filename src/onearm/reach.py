@@ -1,0 +1,276 @@
+"""``onearm reach``: reach a point with the strokes the robot has learned.
+
+A trained crawl run gives the stroke that moves the robot forward; a trained turn run
+gives the stroke that turns it. To reach a goal (x forward, y left, in cm, in the robot's
+frame at the start) the robot repeats them, closed loop on its own measurements: after
+every stroke it adds the IMU's estimate of the stroke's motion to its pose (dead
+reckoning) and chooses again the stroke that, a few strokes ahead, brings it closest to the
+goal, predicted from the motion each learned stroke was measured to make. It stops when
+the goal is within the tolerance, and says why not when it cannot get there: a goal off
+its heading with no turn stroke, or no stroke bringing it closer (a goal inside the turning
+circle of a robot that turns one way only, or nearer than one stroke can resolve).
+
+Records in the output directory: ``config.json``, ``strokes.csv`` (one row per stroke,
+each on the disk before the next stroke), ``result.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+COLUMNS = ["stroke", "kind", "servo1_deg", "servo2_deg", "dx_cm", "dy_cm", "dheading_deg",
+           "x_cm", "y_cm", "heading_deg", "distance_cm", "true_x_cm", "true_y_cm",
+           "true_heading_deg", "true_distance_cm"]
+#: Bearing error (degrees) beyond which a goal without a turn stroke is out of reach.
+MIN_BEARING_DEG = 10.0
+
+
+@dataclass
+class LearnedStroke:
+    """A stroke a trained network outputs: its angles and the motion measured for it."""
+
+    angles_deg: list[float]
+    dx_cm: float
+    dy_cm: float
+    dheading_deg: float
+
+
+def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
+    """The stroke of a converged ``task`` run on ``robot``: the trained network's output
+    at the run's input, denormalized as the run did, and what was measured for it."""
+    from .config import load_json_config
+    from .errors import BadInput
+    from .factory import make_angle_map
+    from .network import load_network
+    from .report import load_run
+
+    run_dir = Path(run_dir)
+    _, rows, result = load_run(run_dir)
+    cfg = load_json_config(run_dir / "config.json")
+    if cfg.task != task:
+        raise BadInput(f"{str(run_dir)!r} is a {cfg.task!r} run: give a run of onearm train "
+                       f"--task {task}")
+    if result is None or result.get("status") != "converged":
+        raise BadInput(f"{str(run_dir)!r} has not converged, so it has no trained {task} "
+                       "stroke: train it to the end first")
+    last = rows[-1]
+    net = load_network(run_dir / "network.json")
+    angles = make_angle_map(cfg, robot).denormalize(net.forward(float(last["input"])))
+    return LearnedStroke([float(a) for a in angles], float(last["dx_cm"]),
+                         float(last["dy_cm"]), float(last["dheading_deg"]))
+
+
+@dataclass
+class Pose:
+    """Position (cm) and heading (degrees, CCW +) in the frame of the start."""
+
+    x: float = 0.0
+    y: float = 0.0
+    heading: float = 0.0
+
+    def moved(self, dx: float, dy: float, dheading: float) -> "Pose":
+        """After a stroke of body-frame motion (dx forward, dy left, cm; dheading deg)."""
+        c, s = math.cos(math.radians(self.heading)), math.sin(math.radians(self.heading))
+        return Pose(self.x + c * dx - s * dy, self.y + s * dx + c * dy,
+                    math.remainder(self.heading + dheading, 360.0))
+
+    def distance(self, goal) -> float:
+        return math.hypot(goal[0] - self.x, goal[1] - self.y)
+
+    def bearing(self, goal) -> float:
+        """Direction of the goal relative to the heading, degrees in (-180, 180]."""
+        b = math.degrees(math.atan2(goal[1] - self.y, goal[0] - self.x)) - self.heading
+        return math.remainder(b, 360.0)
+
+
+def _chain(stroke: LearnedStroke, n: int):
+    """Poses (x, y, heading_rad) after 0..n repetitions of ``stroke`` from the origin."""
+    import numpy as np
+
+    out = np.zeros((n + 1, 3))
+    for i in range(1, n + 1):
+        x, y, h = out[i - 1]
+        out[i] = (x + math.cos(h) * stroke.dx_cm - math.sin(h) * stroke.dy_cm,
+                  y + math.sin(h) * stroke.dx_cm + math.cos(h) * stroke.dy_cm,
+                  h + math.radians(stroke.dheading_deg))
+    return out
+
+
+def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
+         turn: LearnedStroke | None, max_strokes: int) -> tuple[list[str], float]:
+    """The shortest plan of the form crawl^m turn^k crawl^n (m + k + n <= max_strokes)
+    whose predicted end is within the tolerance, else the plan ending closest to the goal;
+    with its predicted final distance. Predictions use the motion each learned stroke was
+    measured to make."""
+    import numpy as np
+
+    goal = np.asarray(goal, dtype=float)
+    n_max = max_strokes
+    crawls = _chain(crawl, n_max)
+    k_max = 0
+    if turn is not None and abs(turn.dheading_deg) > 1e-3:
+        k_max = min(max_strokes, int(math.ceil(360.0 / abs(turn.dheading_deg))) + 1)
+    turns = _chain(turn, k_max) if turn is not None else np.zeros((1, 3))
+    start = np.array([pose.x, pose.y, math.radians(pose.heading)])
+    best = ([], pose.distance(goal))
+    best_len = None
+    for m in range(0, min(n_max, 20) + 1 if k_max else 1):
+        a = _compose(start, crawls[m])
+        for k in range(0, k_max + 1):
+            b = _compose(a, turns[k])
+            ends = b[:2] + _rotate(b[2], crawls[:, :2])  # then n = 0..n_max crawls
+            d = np.hypot(*(ends - goal).T)
+            total = m + k + np.arange(n_max + 1)
+            ok = (d <= 0.8 * tolerance_cm) & (total <= max_strokes) & (total > 0)
+            if ok.any():
+                n = int(np.argmax(ok))  # fewest crawls that end within the tolerance
+                if best_len is None or m + k + n < best_len:
+                    best_len = m + k + n
+                    best = (["crawl"] * m + ["turn"] * k + ["crawl"] * n, float(d[n]))
+            elif best_len is None:
+                i = int(np.argmin(np.where(total <= max_strokes, d, np.inf)))
+                if d[i] < best[1] - 0.05:
+                    best = (["crawl"] * m + ["turn"] * k + ["crawl"] * i, float(d[i]))
+    return best
+
+
+def _compose(a, b):
+    import numpy as np
+
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
+
+
+def _rotate(h: float, xy):
+    import numpy as np
+
+    c, s = math.cos(h), math.sin(h)
+    return xy @ np.array([[c, s], [-s, c]])
+
+
+def choose(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
+           turn: LearnedStroke | None, strokes_left: int) -> tuple[str, str]:
+    """("done" | "crawl" | "turn" | "stop", why) for the next stroke: the first of
+    :func:`plan`'s strokes, re-planned from the measured pose before every stroke."""
+    dist = pose.distance(goal)
+    if dist <= tolerance_cm:
+        return "done", f"within {tolerance_cm:g} cm of the goal"
+    seq, d = plan(pose, goal, tolerance_cm, crawl, turn, strokes_left)
+    if seq and d <= tolerance_cm:
+        return seq[0], ""
+    if seq and d < dist - 0.5:
+        return seq[0], ""  # no plan within the tolerance yet: get closer, then re-plan
+    if turn is None and abs(pose.bearing(goal)) > MIN_BEARING_DEG:
+        return "stop", (f"the goal is {pose.bearing(goal):+.0f} deg off the heading: reaching it "
+                        "needs a turn stroke: give --turn DIR, a run of onearm train --task turn")
+    why = f"no sequence of the learned strokes brings the robot within {tolerance_cm:g} cm"
+    if turn is not None and abs(turn.dheading_deg) > 0.1:
+        radius = abs(turn.dx_cm / math.radians(turn.dheading_deg))
+        side = "right" if turn.dheading_deg < 0 else "left"
+        why += (f" (it turns {side} only, on a circle of radius {radius:.0f} cm, and a crawl "
+                f"stroke moves {crawl.dx_cm:.1f} cm)")
+    return "stop", why + f": give a larger --tolerance or --max-strokes"
+
+
+def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedStroke | None,
+          out: Path, max_strokes: int, settings: dict[str, Any]) -> dict[str, Any]:
+    """Stroke until the goal is reached or cannot be; every stroke recorded in ``out``."""
+    from .errors import BadInput
+    from .runlog import atomic_write, fmt
+
+    if out.exists() and any(out.iterdir()):
+        raise BadInput(f"output directory {str(out)!r} is not empty: give a new --out")
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write(out / "config.json", json.dumps(
+        {"goal_cm": list(goal), "tolerance_cm": tolerance_cm, "crawl": crawl.__dict__,
+         "turn": None if turn is None else turn.__dict__, "max_strokes": max_strokes,
+         **settings}, indent=2) + "\n")
+    pose, truth = Pose(), Pose()
+    n = 0
+    with open(out / "strokes.csv", "w", newline="") as f:
+        _row(f, COLUMNS)
+        while True:
+            kind, why = choose(pose, goal, tolerance_cm, crawl, turn, max_strokes - n)
+            if kind in ("done", "stop"):
+                status = "reached" if kind == "done" else "unreachable"
+                break
+            n += 1
+            stroke = crawl if kind == "crawl" else turn
+            o = robot.perform(stroke.angles_deg)
+            if math.isfinite(o.dx_cm):
+                pose = pose.moved(o.dx_cm, o.dy_cm, o.dheading_deg)
+            truth = truth.moved(o.true_dx_cm, o.true_dy_cm, o.true_dheading_deg)
+            _row(f, [fmt(v) for v in (
+                n, kind, float(o.angles_deg[0]), float(o.angles_deg[1]), float(o.dx_cm),
+                float(o.dy_cm), float(o.dheading_deg), pose.x, pose.y, pose.heading,
+                pose.distance(goal), truth.x, truth.y, truth.heading, truth.distance(goal))])
+    result = {"status": status, "why": why, "strokes": n,
+              "estimated_distance_cm": pose.distance(goal),
+              "true_distance_cm": truth.distance(goal) if math.isfinite(truth.x) else None}
+    atomic_write(out / "result.json", json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def _row(f, cells) -> None:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(cells)
+    f.write(buf.getvalue())
+    f.flush()
+    os.fsync(f.fileno())
+
+
+# -- CLI ----------------------------------------------------------------------------------
+def add_commands(sub) -> dict:
+    p = sub.add_parser("reach", help="reach a point with the learned crawl and turn strokes",
+                       description="Reach a goal (x forward, y left, cm, from where the robot "
+                       "stands) by repeating the stroke of a trained crawl run and, to steer, "
+                       "of a trained turn run, closed loop on the IMU's estimates.")
+    p.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), required=True,
+                   help="goal in cm: x forward, y to the left")
+    p.add_argument("--crawl", metavar="DIR", required=True, help="a converged crawl run")
+    p.add_argument("--turn", metavar="DIR", help="a converged turn run (to steer)")
+    p.add_argument("--tolerance", type=float, default=3.0, help="cm (default 3)")
+    p.add_argument("--max-strokes", type=int, default=200)
+    p.add_argument("--robot", choices=["sim", "pi"], default="sim")
+    p.add_argument("--emulate", action="store_true", help="pi: emulated devices")
+    p.add_argument("--robot-config", help="pi: the robot TOML")
+    p.add_argument("--seed", type=int, default=0, help="sensor noise of sim/emulation")
+    p.add_argument("--out", metavar="DIR", required=True, help="new directory for the records")
+    return {"reach": _cmd}
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    from .config import RunConfig
+    from .errors import BadInput
+    from .factory import make_robot
+
+    if not all(math.isfinite(v) for v in args.goal):
+        raise BadInput(f"goal {args.goal} is invalid: give two finite numbers in cm")
+    if not (math.isfinite(args.tolerance) and args.tolerance > 0):
+        raise BadInput(f"tolerance {args.tolerance!r} is invalid: give a number of cm > 0")
+    if args.max_strokes < 1:
+        raise BadInput(f"max-strokes {args.max_strokes} is invalid: give a whole number >= 1")
+    robot = make_robot(RunConfig(robot=args.robot, seed=args.seed, emulate=args.emulate,
+                                 robot_config=args.robot_config, task="crawl"))
+    try:
+        crawl = learned_stroke(args.crawl, "crawl", robot)
+        turn = learned_stroke(args.turn, "turn", robot) if args.turn else None
+        settings = {"robot": args.robot, "seed": args.seed, "crawl_run": args.crawl,
+                    "turn_run": args.turn}
+        r = reach(robot, tuple(args.goal), args.tolerance, crawl, turn, Path(args.out),
+                  args.max_strokes, settings)
+    finally:
+        robot.close()
+    true = "" if r["true_distance_cm"] is None else f", truly {r['true_distance_cm']:.1f} cm"
+    print(f"{r['status'].replace('_', ' ')} after {r['strokes']} strokes: {r['why']} "
+          f"(estimated {r['estimated_distance_cm']:.1f} cm from the goal{true}); records in "
+          f"{args.out}")
+    return 0 if r["status"] == "reached" else 3

@@ -1,0 +1,99 @@
+"""onearm reach: reaching a point with the learned strokes, closed loop on the IMU."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from onearm.cli import main
+from onearm.errors import BadInput
+from onearm.reach import LearnedStroke, Pose, choose, plan, reach
+from onearm.robots.base import Outcome
+
+CRAWL = LearnedStroke([100.0, 165.0], 4.0, 0.0, 0.0)
+TURN = LearnedStroke([118.0, 133.0], 3.4, -0.2, -3.6)
+
+
+class StrokeRobot:
+    """Moves exactly as each learned stroke was measured, plus seeded noise."""
+
+    n_servos = 2
+    limits_deg = np.array([[0.0, 180.0], [0.0, 180.0]])
+
+    def __init__(self, noise=0.0, seed=0):
+        self.rng, self.noise = np.random.default_rng(seed), noise
+
+    def perform(self, angles):
+        st = CRAWL if list(angles) == CRAWL.angles_deg else TURN
+        n = self.rng.normal(0, self.noise, 3)
+        return Outcome(angles_deg=np.asarray(angles), dx_cm=st.dx_cm + n[0],
+                       dy_cm=st.dy_cm + n[1], dheading_deg=st.dheading_deg + n[2],
+                       true_dx_cm=st.dx_cm, true_dy_cm=st.dy_cm,
+                       true_dheading_deg=st.dheading_deg)
+
+
+def test_pose_moves_in_its_own_frame():
+    p = Pose(0, 0, 90).moved(2.0, 1.0, 10.0)
+    assert (p.x, p.y, p.heading) == pytest.approx((-1.0, 2.0, 100.0))
+    assert Pose().bearing((0, -5)) == pytest.approx(-90)
+
+
+def test_straight_ahead_is_only_crawling():
+    seq, d = plan(Pose(), (40.0, 0.0), 3.0, CRAWL, TURN, 50)
+    assert seq == ["crawl"] * 10 and d < 3
+
+
+def test_goal_to_the_right_turns_then_crawls_and_is_reached(tmp_path):
+    r = reach(StrokeRobot(noise=0.05), (40.0, -25.0), 3.0, CRAWL, TURN, tmp_path / "r", 200, {})
+    assert r["status"] == "reached" and r["true_distance_cm"] < 3.5
+    rows = (tmp_path / "r" / "strokes.csv").read_text().splitlines()
+    assert len(rows) == r["strokes"] + 1 and "turn" in rows[1] + rows[2] + rows[3]
+    assert json.loads((tmp_path / "r" / "result.json").read_text())["status"] == "reached"
+
+
+def test_goal_to_the_left_of_a_right_turning_robot_goes_round(tmp_path):
+    r = reach(StrokeRobot(), (10.0, 20.0), 3.0, CRAWL, TURN, tmp_path / "r", 300, {})
+    assert r["status"] == "reached" and r["strokes"] > 60  # a loop of the turning circle
+
+
+def test_without_a_turn_stroke_it_says_why(tmp_path):
+    kind, why = choose(Pose(), (0.0, 30.0), 3.0, CRAWL, None, 100)
+    assert kind == "stop" and "--turn DIR" in why
+    r = reach(StrokeRobot(), (0.0, 30.0), 3.0, CRAWL, None, tmp_path / "r", 100, {})
+    assert r["status"] == "unreachable" and r["strokes"] == 0
+
+
+def test_too_few_strokes_is_unreachable_with_the_reason(tmp_path):
+    r = reach(StrokeRobot(), (200.0, 0.0), 3.0, CRAWL, TURN, tmp_path / "r", 10, {})
+    assert r["status"] == "unreachable" and "--max-strokes" in r["why"]
+
+
+def test_records_are_never_overwritten(tmp_path):
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "keep").write_text("x")
+    with pytest.raises(BadInput, match="not empty"):
+        reach(StrokeRobot(), (10.0, 0.0), 3.0, CRAWL, TURN, tmp_path / "r", 10, {})
+
+
+pytest.importorskip("mujoco")
+
+
+def test_cli_reach_with_learned_sim_strokes(tmp_path, capsys):
+    assert main(["train", "--task", "crawl", "--quiet", "--out", str(tmp_path / "c")]) == 0
+    assert main(["train", "--task", "turn", "--turn", "-4", "--quiet",
+                 "--out", str(tmp_path / "t")]) == 0
+    code = main(["reach", "--goal", "30", "-10", "--crawl", str(tmp_path / "c"), "--turn",
+                 str(tmp_path / "t"), "--out", str(tmp_path / "g")])
+    out = capsys.readouterr().out
+    assert code == 0 and "reached" in out
+    r = json.loads((tmp_path / "g" / "result.json").read_text())
+    assert r["true_distance_cm"] < 5  # the IMU's dead reckoning drifts a little
+
+
+def test_cli_reach_refuses_a_run_of_the_wrong_task(tmp_path, capsys):
+    assert main(["train", "--quiet", "--out", str(tmp_path / "k")]) == 0  # target task
+    code = main(["reach", "--goal", "30", "0", "--crawl", str(tmp_path / "k"),
+                 "--out", str(tmp_path / "g")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--task crawl" in err and err.count("\n") == 1
