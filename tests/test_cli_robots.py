@@ -71,3 +71,28 @@ def test_real_pi_without_i2c_is_a_one_line_hardware_error(tmp_path, capsys):
                        "--task", "crawl", "--out", str(tmp_path / "r"))
     assert code == 4 and err.count("\n") == 1 and "onearm check" in err
     assert not (tmp_path / "r").exists()
+
+
+def test_turn_with_defaults_converges(tmp_path, capsys):
+    code, out, err = run(capsys, "train", "--task", "turn", "--quiet", "--out", str(tmp_path / "t"))
+    assert code == 0, out + err
+
+
+def test_init_network_is_the_start_of_a_crawl_run(tmp_path, capsys):
+    import json
+
+    assert run(capsys, "train", "--task", "crawl", "--quiet", "--out", str(tmp_path / "a"))[0] == 0
+    net = tmp_path / "a" / "network.json"
+    code, _, err = run(capsys, "train", "--task", "crawl", "--seed", "5", "--init-network", str(net),
+                       "--quiet", "--out", str(tmp_path / "b"))
+    assert code == 0, err
+    first = read_rows(tmp_path / "b")[0]
+    # no exploration: generation 1 is the given network's own stroke
+    assert int(first["trials"]) == 1 + int(first["probes"])
+    from onearm.network import load_network
+
+    y = load_network(net).forward(float(first["input"]))
+    assert [float(first["command1_deg"]), float(first["command2_deg"])] == \
+        pytest.approx(list(180 * y), abs=1e-9)
+    assert json.loads((tmp_path / "b" / "config.json").read_text())["config"]["init_network"] \
+        == "initial_network.json"

@@ -114,3 +114,51 @@ def test_resume_refuses_a_tampered_config(tmp_path, reference, tamper):
     after = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
     assert {k: v for k, v in after.items() if k != "config.json"} == \
         {k: v for k, v in before.items() if k != "config.json"}
+
+
+def test_a_refused_resume_touches_nothing_of_the_running_run(tmp_path):
+    from onearm.config import RunConfig
+    from onearm.errors import BadInput
+    from onearm.runlog import RunLog
+
+    d = tmp_path / "live"
+    log = RunLog.create(d, RunConfig(), ["generation", "x"])
+    # the running process is between the CSV row and its networks.jsonl line
+    log._write_csv_line(["1", "0.5"])
+    before = (d / "generations.csv").read_bytes()
+    with pytest.raises(BadInput, match="in use"):
+        RunLog.resume(d)
+    assert (d / "generations.csv").read_bytes() == before
+    log.close()
+
+
+@pytest.mark.parametrize("args", [
+    ["--tolerance", "1", "--max-generations", "1500"],   # converged: killed before its end
+    ["--tolerance", "0.001", "--max-generations", "40"],  # at max generations, likewise
+])
+def test_killed_after_the_last_generation_resume_only_finishes(tmp_path, args):
+    base = [a for a in ARGS if a not in ("--tolerance", "0.001", "--max-generations", "1500")]
+    ref = tmp_path / "ref"
+    p = cli(*base, *args, "--out", str(ref))
+    assert p.returncode in (0, 3)
+    import shutil
+
+    d = tmp_path / "cut"
+    shutil.copytree(ref, d)
+    (d / "result.json").unlink()
+    (d / "network.json").unlink(missing_ok=True)
+    p2 = cli("train", "--resume", str(d), "--quiet")
+    assert p2.returncode == p.returncode
+    assert strip(read_rows(d)) == strip(read_rows(ref))  # no generation added
+    assert json.loads((d / "result.json").read_text()) == json.loads((ref / "result.json").read_text())
+    if (ref / "network.json").exists():
+        assert (d / "network.json").read_text() == (ref / "network.json").read_text()
+    assert "nan" not in (d / "result.json").read_text().lower()
+
+
+def test_a_run_killed_while_being_created(tmp_path):
+    d = tmp_path / "half"
+    d.mkdir()
+    (d / "generations.csv").write_text("generation,servo1_deg\n")  # no config.json yet
+    p = cli(*ARGS, "--out", str(d))
+    assert p.returncode == 2 and "not empty" in p.stderr and "--resume" not in p.stderr

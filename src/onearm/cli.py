@@ -48,17 +48,21 @@ def _add_train(sub) -> None:
                        "error is within tolerance. The paper's Case 1: onearm train --hidden 2 "
                        "--lr 0.8 --tolerance 1 --target 90 120; Case 2: --lr 0.5 --tolerance 5.")
     p.add_argument("--robot", choices=["kinematic", "sim", "pi"],
-                   help="kinematic (paper's simulation), sim (MuJoCo), pi (real robot)")
+                   help="kinematic (paper's simulation; default for target), sim (MuJoCo; "
+                   "default for crawl/turn), pi (real robot)")
     p.add_argument("--task", choices=["target", "crawl", "turn"], help="what to learn")
-    p.add_argument("--hidden", type=_whole, help="hidden neurons H (default 2)")
-    p.add_argument("--lr", type=_number, help="learning rate (default 0.8)")
+    p.add_argument("--hidden", type=_whole,
+                   help="hidden neurons H (default 2; crawl/turn 20)")
+    p.add_argument("--lr", type=_number, help="learning rate (default 0.8; crawl/turn 0.03)")
     p.add_argument("--tolerance", type=_number,
-                   help="error tolerance: degrees for target, cm for crawl (default 1)")
+                   help="error tolerance: degrees for target and turn, cm for crawl "
+                   "(default 1; crawl/turn 0.5)")
     p.add_argument("--target", type=_number, nargs=2, metavar=("A", "B"),
                    help="required servo angles in degrees (default 90 120)")
     p.add_argument("--seed", type=_whole, help="seed of the run's random generator (default 0)")
-    p.add_argument("--max-generations", type=_whole, help="give up after this many (default 10000)")
-    p.add_argument("--optimizer", help="gd (paper, default), momentum, adam, lm")
+    p.add_argument("--max-generations", type=_whole,
+                   help="give up after this many (default 10000; crawl/turn 200)")
+    p.add_argument("--optimizer", help="gd (the paper's, default), momentum, adam, lm")
     p.add_argument("--schedule", help="learning-rate schedule: constant, exp, step, inverse, bold")
     p.add_argument("--decay", type=_number, help="decay per generation of exp/inverse schedules")
     p.add_argument("--angle-range", help="normalization preset: servo (0..180) or paper-tables")
@@ -69,7 +73,7 @@ def _add_train(sub) -> None:
     p.add_argument("--heading-tolerance", type=_number, dest="heading_tolerance_deg",
                    help="crawl: heading change allowed per stroke, degrees (default 5)")
     p.add_argument("--turn", type=_number, dest="turn_deg",
-                   help="turn: required heading change per stroke, degrees")
+                   help="turn: required heading change per stroke, degrees, CCW + (default -4)")
     p.add_argument("--init-network", metavar="FILE",
                    help="start from this saved network.json instead of random weights")
     p.add_argument("--gradient", help="physical tasks: model (default), fd or spsa")
@@ -192,8 +196,9 @@ def _cmd_train(args) -> int:
 
 
 def _print_result(result) -> int:
-    cols = "  ".join(f"servo{k + 1} {a:.3f} deg" for k, a in enumerate(result.angles_deg))
-    errs = "  ".join(f"{e:.3f}" for e in result.error)
+    num = lambda v: "n/a" if v is None or v != v else f"{v:.3f}"  # noqa: E731
+    cols = "  ".join(f"servo{k + 1} {num(a)} deg" for k, a in enumerate(result.angles_deg))
+    errs = "  ".join(num(e) for e in result.error)
     if result.status == "converged":
         gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
         print(f"trained in {gens} ({result.trials} strokes): {cols}; "
@@ -201,7 +206,8 @@ def _print_result(result) -> int:
         print(f"network saved to {result.run_dir / 'network.json'}; "
               f"report: onearm report {result.run_dir}")
         return 0
-    print(f"not converged after {result.generations} generations: {cols}; error {errs}")
+    gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
+    print(f"not converged after {gens}: {cols}; error {errs}")
     print(f"all records kept in {result.run_dir}; try a larger --max-generations or --lr, "
           "or a larger --tolerance")
     return 3

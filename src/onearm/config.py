@@ -101,8 +101,9 @@ class RunConfig:
     heading_tolerance_deg: float = 5.0
     """``crawl``: largest heading change per stroke accepted, degrees."""
 
-    turn_deg: float = 30.0
-    """``turn``: required heading change per stroke, degrees (counter-clockwise +)."""
+    turn_deg: float = -4.0
+    """``turn``: required heading change per stroke, degrees (counter-clockwise +; the
+    simulated robot turns clockwise only, up to about 4.5 degrees a stroke)."""
 
     init_network: str | None = None
     """Path of a saved network.json to start from instead of random weights (e.g. one
@@ -120,7 +121,8 @@ class RunConfig:
 
     explore_strokes: int = 0
     """Physical tasks: exploration strokes spread over the servo box before generation 1
-    (each a counted trial); the network then starts from the best of them."""
+    (each a counted trial); the network then starts from the best of them. Not made when
+    ``init_network`` gives the start."""
 
     patience: int = 20
     """``crawl`` with ``required_dx_cm = None``: generations without an improvement

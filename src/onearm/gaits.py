@@ -25,6 +25,8 @@ stroke does not depend on where the last one left the arm.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Callable
 
@@ -41,6 +43,17 @@ class Stroke:
     settle_end_s: float = 0.10
     max_settle_s: float = 2.0
     check_s: float = 0.02
+
+    def __post_init__(self) -> None:
+        from .errors import BadInput
+
+        for name in ("rest_start_s", "settle_s", "rest_end_s", "settle_end_s", "max_settle_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise BadInput(f"[stroke] {name} = {v!r} is invalid: give seconds >= 0")
+        if not (isinstance(self.check_s, (int, float)) and 0 < self.check_s <= 1):
+            raise BadInput(f"[stroke] check_s = {self.check_s!r} is invalid: give seconds in "
+                           "(0, 1], e.g. 0.02")
 
     def wait_still(self, still: Callable[[], bool], hold: Callable[[float], None]) -> bool:
         """After :meth:`phases`: keep holding home until ``still()`` (the IMU record so far

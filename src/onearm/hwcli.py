@@ -21,8 +21,7 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
     p.add_argument("--robot-config", metavar="FILE.toml", required=False,
                    help="robot TOML (start from examples/pi.toml); the IMU bias is saved in it")
     p.add_argument("--emulate", action="store_true",
-                   help="run against emulated devices (nothing is saved unless "
-                   "--robot-config is given)")
+                   help="run against emulated devices (try it out; nothing is saved)")
     p.add_argument("--yes", action="store_true", help="confirm every servo pose without asking")
     return {"check": _check, "calibrate": _calibrate}
 
@@ -32,9 +31,16 @@ def _imu_address(path: str | None) -> tuple[int, int]:
         return 1, 0x68
     from .config import load_toml
 
+    from .errors import BadInput
+
     imu = load_toml(path).get("imu", {})
-    addr = imu.get("address", 0x68)
-    return int(imu.get("bus", 1)), int(addr, 0) if isinstance(addr, str) else int(addr)
+    try:
+        addr = imu.get("address", 0x68)
+        return int(imu.get("bus", 1)), int(addr, 0) if isinstance(addr, str) else int(addr)
+    except (TypeError, ValueError):
+        raise BadInput(f"{path}: [imu] bus {imu.get('bus')!r} or address "
+                       f"{imu.get('address')!r} is invalid: give e.g. bus = 1, address = 0x68"
+                       ) from None
 
 
 def _check(args) -> int:
@@ -76,4 +82,4 @@ def _calibrate(args) -> int:
             save_imu_bias(args.robot_config, bias)
             print(f"saved into {args.robot_config}")
         test_stroke(robot)
-    return 1 if bad else 0
+    return 2 if bad else 0  # poses not confirmed: the calibration in the TOML needs fixing

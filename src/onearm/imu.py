@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import BadInput
+
 G = 9.80665  # m/s^2, standard gravity (the MPU6050 datasheet's g)
 
 ACCEL_RANGES_G = (2, 4, 8, 16)
@@ -63,11 +65,12 @@ class MPU6050Config:
 
     def __post_init__(self) -> None:
         if self.accel_range_g not in ACCEL_RANGES_G:
-            raise ValueError(f"accel_range_g={self.accel_range_g}: use one of {ACCEL_RANGES_G}")
+            raise BadInput(f"accel_range_g={self.accel_range_g}: use one of {ACCEL_RANGES_G}")
         if self.gyro_range_dps not in GYRO_RANGES_DPS:
-            raise ValueError(f"gyro_range_dps={self.gyro_range_dps}: use one of {GYRO_RANGES_DPS}")
+            raise BadInput(f"gyro_range_dps={self.gyro_range_dps}: use one of {GYRO_RANGES_DPS}")
         if not self.sample_hz > 0:
-            raise ValueError(f"sample_hz={self.sample_hz}: give a positive rate in Hz")
+            raise BadInput(f"sample rate {self.sample_hz} Hz is invalid: give a positive rate "
+                           "in Hz, e.g. sample_rate_hz = 200")
 
     @property
     def accel_lsb_per_g(self) -> float:

@@ -28,13 +28,14 @@ from .network import Network, load_network
 from .optim import make_optimizer
 from .robots.base import Outcome, Robot
 from .runlog import RunLog, atomic_write
+from .tasks import Task
 
 #: Name of the copy of ``--init-network`` kept in the run directory.
 INIT_NETWORK = "initial_network.json"
-from .tasks import Task
 
 BASE_COLUMNS = ["generation", "servo1_deg", "servo2_deg"]
-TAIL_COLUMNS = ["loss", "lr", "input", "trials", "command1_deg", "command2_deg", "time_s"]
+TAIL_COLUMNS = ["loss", "lr", "step_scale", "input", "trials", "command1_deg", "command2_deg",
+                "time_s"]
 
 #: progress(generation, max_generations, error, converged)
 Progress = Callable[[int, int, np.ndarray, bool], None]
@@ -45,7 +46,7 @@ class Result:
     """How a run ended."""
 
     status: str
-    """``converged``, ``not_converged`` (max generations reached) or ``stopped``."""
+    """``converged`` or ``not_converged`` (max generations reached)."""
     generations: int
     trials: int
     error: list[float]
@@ -93,6 +94,11 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
             r = info.result
             return Result(r["status"], r["generations"], r["trials"], r["error"],
                           r["angles_deg"], run_dir)
+        last = info.last
+        if last is not None and (last.get("converged")
+                                 or info.completed >= config.max_generations):
+            with log:  # killed after its last generation, before the end was written
+                return _finish(log, last, bool(last.get("converged")))
         state, start = info.state, info.completed + 1
     else:
         config.validate()
@@ -248,13 +254,11 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         return outcome
 
     t0 = time.perf_counter()
-    g = start - 1
-    err = np.full(len(task.error_columns), np.nan)
-    angles = np.full(robot.n_servos, np.nan)
     explore = lambda: _explore(config.explore_strokes, robot.n_servos, task,  # noqa: E731
                                lambda yp: perform(yp, "explore"), rng)
-    if start == 1 and config.explore_strokes:
+    if start == 1 and config.explore_strokes and not config.init_network:
         # the network starts from the best stroke found, fitted by backpropagation
+        # (a given --init-network is the start instead)
         best, _ = explore()
         if best is not None:
             fit_outputs(net, x, best)
@@ -287,10 +291,12 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         command = amap.denormalize(y)
         row = {"generation": g, "servo1_deg": float(angles[0]), "servo2_deg": float(angles[1]),
                **{c: float(v) for c, v in zip(task.error_columns, err)},
-               "loss": loss, "lr": lr, "input": float(x), "trials": trials,
+               "loss": loss, "lr": lr, "step_scale": opt.scale, "input": float(x),
+               "trials": trials,
                "command1_deg": float(command[0]), "command2_deg": float(command[1]),
                "time_s": time.perf_counter() - t0, **task.row(outcome)}
-        record = {"generation": g, "network": used,
+        record = {"generation": g, "network": used, "converged": converged,
+                  "error": _json_floats(err), "angles_deg": _json_floats(angles),
                   "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
                                "trace": o.trace} for k, o in strokes if o.trace is not None],
                   "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
@@ -301,12 +307,23 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         if progress is not None:
             progress(g, config.max_generations, err, converged)
         if converged:
-            trained = Network.from_dict(used)
-            log.save_trained(trained.to_json())
-            result = Result("converged", g, trials, err.tolist(), angles.tolist(), log.folder,
-                            trained)
-            log.write_result(result.to_dict())
-            return result
-    result = Result("not_converged", g, trials, err.tolist(), angles.tolist(), log.folder, net)
+            return _finish(log, record, True)
+    return _finish(log, record, False)
+
+
+def _finish(log: RunLog, record: dict[str, Any], converged: bool) -> Result:
+    """End the run from its last generation's record: the trained network (if it
+    converged) and result.json."""
+    net = Network.from_dict(record["network"])
+    if converged:
+        log.save_trained(net.to_json())
+    result = Result("converged" if converged else "not_converged", record["generation"],
+                    record["after"]["trials"], record["error"], record["angles_deg"],
+                    log.folder, net)
     log.write_result(result.to_dict())
     return result
+
+
+def _json_floats(values) -> list[float | None]:
+    """Floats for JSON: NaN (no required value, an unmeasurable stroke) as null."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=float)]

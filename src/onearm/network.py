@@ -9,7 +9,6 @@ the tests.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,10 +154,6 @@ class Network:
 
     def copy(self) -> "Network":
         return Network(self.w1.copy(), self.b1.copy(), self.w2.copy(), self.b2.copy())
-
-
-def is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def load_network(path) -> Network:

@@ -120,7 +120,7 @@ def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
         k_max = min(max_strokes, int(math.ceil(360.0 / abs(turn.dheading_deg))) + 1)
     turns = _chain(turn, k_max) if turn is not None else np.zeros((1, 3))
     start = np.array([pose.x, pose.y, math.radians(pose.heading)])
-    best = ([], pose.distance(goal))
+    best: tuple[list[str], float] = ([], pose.distance(goal))
     best_len = None
     for m in range(0, min(n_max, 20) + 1 if k_max else 1):
         a = _compose(start, crawls[m])
@@ -166,8 +166,11 @@ def choose(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
     seq, d = plan(pose, goal, tolerance_cm, crawl, turn, strokes_left)
     if seq and d <= tolerance_cm:
         return seq[0], ""
-    if seq and d < dist - 0.5:
-        return seq[0], ""  # no plan within the tolerance yet: get closer, then re-plan
+    reach_cm = strokes_left * max(abs(crawl.dx_cm), abs(turn.dx_cm) if turn else 0.0)
+    if seq and d < dist - 0.5 and dist <= reach_cm:
+        # no plan ends within the tolerance (the strokes' lattice is coarse): get closer
+        # by the best one and plan again from there
+        return seq[0], ""
     if turn is None and abs(pose.bearing(goal)) > MIN_BEARING_DEG:
         return "stop", (f"the goal is {pose.bearing(goal):+.0f} deg off the heading: reaching it "
                         "needs a turn stroke: give --turn DIR, a run of onearm train --task turn")

@@ -92,10 +92,12 @@ def summary(meta: dict, rows: list[dict[str, str]], result: dict | None) -> str:
         head += f", turn {c['turn_deg']:g} deg per stroke, gradient {c['gradient']}"
     if result is None:
         end = f"in progress or interrupted after {len(rows)} generations (resumable)"
-    elif result["status"] == "converged":
-        end = f"trained in {result['generations']} generations ({result['trials']} strokes)"
     else:
-        end = f"{result['status'].replace('_', ' ')} after {result['generations']} generations"
+        n = result["generations"]
+        gens = f"{n} generation{'s' if n != 1 else ''}"
+        end = (f"trained in {gens} ({result['trials']} strokes)"
+               if result["status"] == "converged"
+               else f"{result['status'].replace('_', ' ')} after {gens}")
     return head + "\n" + end + "\n"
 
 

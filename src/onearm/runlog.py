@@ -4,12 +4,15 @@ Layout of a run directory::
 
     config.json       the whole RunConfig plus the onearm version (written once)
     generations.csv   one row per generation: generation, servo1_deg, servo2_deg,
-                      <task error columns>, loss, lr, input, trials, <task columns>
+                      <task error columns>, loss, lr, step_scale, input, trials,
+                      command1_deg, command2_deg, time_s (seconds since the process
+                      started or resumed the run), <task columns>
     networks.jsonl    one JSON line per generation: the network that produced it and the
                       learner's state after its update (network, optimizer, generator,
                       robot, task) -- the source of truth for --resume
     network.json      the trained network (only when the run converged)
-    result.json       how the run ended (converged / not_converged / stopped)
+    result.json       how the run ended (converged / not_converged); absent while a run
+                      is going or was interrupted (resumable)
 
 A generation is *complete* when its networks.jsonl line is; its CSV row is written and
 fsynced just before. Whatever instant a run is killed at, the records hold every completed
@@ -105,21 +108,29 @@ class Resumed:
     """Learner state after the last completed generation (None if there is none)."""
     result: dict[str, Any] | None
     """result.json, if the run had already ended."""
+    last: dict[str, Any] | None = None
+    """The last completed generation's networks.jsonl record."""
+
+
+def _lock(folder: Path):
+    """An exclusive lock on the run directory, or BadInput if another process holds it."""
+    f = open(folder / LOCK, "a")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise BadInput(f"run directory {str(folder)!r} is in use by another onearm "
+                       "process: wait for it or stop it first") from None
+    return f
 
 
 class RunLog:
     """Append-only writer of one run's records. Use :meth:`create` or :meth:`resume`."""
 
-    def __init__(self, folder: Path, columns: list[str]):
+    def __init__(self, folder: Path, columns: list[str], lock):
         self.folder = folder
         self.columns = columns
-        self._lock = open(folder / LOCK, "a")
-        try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            self._lock.close()
-            raise BadInput(f"run directory {str(folder)!r} is in use by another onearm "
-                           "process: wait for it or stop it first") from None
+        self._lock = lock
         self._csv = open(folder / CSV, "a", encoding="utf-8", newline="")
         self._nets = open(folder / NETS, "a", encoding="utf-8")
 
@@ -132,15 +143,19 @@ class RunLog:
             if not folder.is_dir():
                 raise BadInput(f"output {str(folder)!r} is a file: give a directory with --out")
             if any(folder.iterdir()):
-                what = "holds a run" if (folder / CONFIG).exists() else "is not empty"
-                raise BadInput(f"output directory {str(folder)!r} already {what}: "
-                               f"use --resume {folder} to continue it, or give a new --out")
+                if (folder / CONFIG).exists():
+                    raise BadInput(f"output directory {str(folder)!r} already holds a run: "
+                                   f"use --resume {folder} to continue it, or give a new --out")
+                raise BadInput(f"output directory {str(folder)!r} is not empty: give a new "
+                               "--out, or an empty directory")
         folder.mkdir(parents=True, exist_ok=True)
+        log = cls(folder, columns, _lock(folder))
+        log._write_csv_line(columns)
+        # config.json last: a directory that has it has the rest (a kill before it leaves
+        # a directory without a run, which --out reports as not empty)
         atomic_write(folder / CONFIG, json.dumps(
             {"onearm_version": __version__, "columns": columns, "config": config.to_dict()},
             indent=2) + "\n")
-        log = cls(folder, columns)
-        log._write_csv_line(columns)
         return log
 
     @classmethod
@@ -153,24 +168,30 @@ class RunLog:
             raise BadInput(f"--resume {str(folder)!r}: no such run directory")
         config = load_json_config(folder / CONFIG)
         columns = json.loads((folder / CONFIG).read_text())["columns"]
-        result = None
-        if (folder / RESULT).exists():
-            try:
-                result = json.loads((folder / RESULT).read_text())
-            except (OSError, json.JSONDecodeError):
-                raise BadInput(f"{str(folder / RESULT)!r} is corrupt: delete it to resume "
-                               "the run") from None
-            if result.get("status") in ("converged", "not_converged"):
-                states = _complete_lines(folder / NETS)
-                return None, Resumed(config, len(states), None, result)
-        states = _complete_lines(folder / NETS)
-        _repair(folder, columns, states)
-        log = cls(folder, columns)
-        state = states[-1]["after"] if states else None
-        if states and states[-1]["generation"] != len(states):
-            raise BadInput(f"{str(folder / NETS)!r} is out of order: the run's records were "
-                           "edited; start a new run")
-        return log, Resumed(config, len(states), state, result)
+        lock = _lock(folder)  # before anything is read or repaired
+        try:
+            result = None
+            if (folder / RESULT).exists():
+                try:
+                    result = json.loads((folder / RESULT).read_text())
+                except (OSError, json.JSONDecodeError):
+                    raise BadInput(f"{str(folder / RESULT)!r} is corrupt: delete it to "
+                                   "resume the run") from None
+                if result.get("status") in ("converged", "not_converged"):
+                    lock.close()
+                    states = _complete_lines(folder / NETS)
+                    return None, Resumed(config, len(states), None, result)
+            states = _complete_lines(folder / NETS)
+            if states and states[-1]["generation"] != len(states):
+                raise BadInput(f"{str(folder / NETS)!r} is out of order: the run's records "
+                               "were edited; start a new run")
+            _repair(folder, columns, states)
+            log = cls(folder, columns, lock)
+        except BaseException:
+            lock.close()
+            raise
+        last = states[-1] if states else None
+        return log, Resumed(config, len(states), last and last["after"], result, last)
 
     # -- writing ----------------------------------------------------------------------
     def append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
@@ -266,8 +287,11 @@ def _repair(folder: Path, columns: list[str], states: list[dict[str, Any]]) -> N
         lines = nets.read_bytes().splitlines(keepends=True)
         if len(lines) != n or (lines and not lines[-1].endswith(b"\n")):
             atomic_write(nets, b"".join(lines[:n]).decode())
-    rows = read_rows(folder)
-    raw = (folder / CSV).read_bytes()
+    if not (folder / CSV).exists():  # killed while the run was being created
+        rows, raw = [], b""
+    else:
+        rows = read_rows(folder)
+        raw = (folder / CSV).read_bytes()
     if len(rows) != n or not raw.endswith(b"\n"):
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")

@@ -475,7 +475,8 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
     source = StreamSource()
     world = EmulatedWorld(physics, tree, source, [c.channel for c in cfgs],
                           accel_bias_mps2=model.accel_bias_ms2)
-    bus = FakeMPU6050Bus(source, address=int(imu_cfg.get("address", 0x68)),
+    addr = imu_cfg.get("address", 0x68)
+    bus = FakeMPU6050Bus(source, address=int(addr, 0) if isinstance(addr, str) else int(addr),
                          accel_noise_mps2=model.accel_sigma_ms2,
                          gyro_noise_rads=model.gyro_sigma_rads,
                          gyro_bias_rads=model.gyro_bias_rads, rng=rng)
