@@ -1,0 +1,57 @@
+"""The main job's task over many seeds: crawl 4 cm per stroke, heading within 5 degrees.
+
+    .venv/bin/python bench/main_job.py --seeds 20
+
+Each seed is `onearm train --robot sim --task crawl --seed S` (the CLI's defaults, through
+`RunConfig.from_dict`), records on /dev/shm. Prints how many converged, the strokes they
+took (exploration and probes included), the generations, and the true displacement of the
+final stroke (the learner only ever saw the IMU's estimate).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+
+def one(seed: int) -> tuple[str, int, int, float, float]:
+    from onearm.config import RunConfig
+    from onearm.learn import train
+    from onearm.runlog import read_rows
+
+    root = "/dev/shm" if os.path.isdir("/dev/shm") else None
+    with tempfile.TemporaryDirectory(dir=root) as tmp:
+        cfg = RunConfig.from_dict({"robot": "sim", "task": "crawl", "seed": seed})
+        r = train(cfg, f"{tmp}/run")
+        last = read_rows(f"{tmp}/run")[-1]
+        return (r.status, r.trials, r.generations, float(last["true_dx_cm"]),
+                float(last["true_dheading_deg"]))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.jobs) as ex:
+        res = list(ex.map(one, range(args.seeds)))
+    ok = [r for r in res if r[0] == "converged"]
+    q = lambda v: "{:.0f} [{:.0f}, {:.0f}]".format(*np.percentile(v, [50, 10, 90]))  # noqa: E731
+    print(f"seeds 0..{args.seeds - 1}, {args.jobs} processes, {time.perf_counter() - t0:.0f} s\n")
+    print("| converged | strokes, median [p10, p90] | generations, median [p10, p90] | "
+          "final stroke's true dx cm, median [min, max] | its true heading change deg, max abs |")
+    print("|---|---|---|---|---|")
+    dx = [r[3] for r in ok]
+    print(f"| {len(ok)}/{len(res)} | {q([r[1] for r in ok])} | {q([r[2] for r in ok])} | "
+          f"{np.median(dx):.2f} [{min(dx):.2f}, {max(dx):.2f}] | "
+          f"{max(abs(r[4]) for r in ok):.2f} |")
+
+
+if __name__ == "__main__":
+    main()
