@@ -193,19 +193,23 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
     tg, ts = tgt, tol_sorted
     rows = np.arange(n)
 
+    def end_slot(r: int, j: int, status: int, g: int, err, ang) -> None:
+        # tolerance slot j (in sorted order) of row r ends at generation g with ``status``
+        run = idx[r]
+        slot = order[run, j]
+        out_gen[run, slot] = g
+        out_status[run, slot] = status
+        out_err[run, slot] = err[r]
+        out_ang[run, slot] = ang[r]
+        out_flip[run, slot] = flips[r]
+        out_over[run, slot] = over[r]
+        out_rise[run, slot] = rises[r]
+
     def record(sel: np.ndarray, status: int, g: int, err, ang) -> None:
         # every remaining tolerance slot of the rows in ``sel`` ends now with ``status``
         for r in np.flatnonzero(sel):
-            run = idx[r]
             for j in range(k[r], n_tol):
-                slot = order[run, j]
-                out_gen[run, slot] = g
-                out_status[run, slot] = status
-                out_err[run, slot] = err[r]
-                out_ang[run, slot] = ang[r]
-                out_flip[run, slot] = flips[r]
-                out_over[run, slot] = over[r]
-                out_rise[run, slot] = rises[r]
+                end_slot(r, j, status, g, err, ang)
             k[r] = n_tol
 
     with np.errstate(over="ignore", invalid="ignore"):  # finished rows may run wild
@@ -229,15 +233,7 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
             hit = (k < n_tol) & (mx <= ts[rows, np.minimum(k, n_tol - 1)])
             while hit.any():
                 for r in np.flatnonzero(hit):
-                    run = idx[r]
-                    slot = order[run, k[r]]
-                    out_gen[run, slot] = g
-                    out_status[run, slot] = CONVERGED
-                    out_err[run, slot] = err[r]
-                    out_ang[run, slot] = ang[r]
-                    out_flip[run, slot] = flips[r]
-                    out_over[run, slot] = over[r]
-                    out_rise[run, slot] = rises[r]
+                    end_slot(r, k[r], CONVERGED, g, err, ang)
                     k[r] += 1
                 hit = (k < n_tol) & (mx <= ts[rows, np.minimum(k, n_tol - 1)])
             live = k < n_tol
