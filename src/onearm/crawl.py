@@ -197,7 +197,7 @@ class _PhysicalTask:
             return np.zeros_like(np.asarray(y, dtype=float))
         jac = self.response.jacobian(y, outcome, counting, rng)
         self._probes = counted[0]
-        return jac.T @ self.loss_gradient(self.response.motion(outcome))
+        return jac.T @ self.loss_gradient(o)
 
     def observe(self, y, outcome: Outcome) -> None:
         self.response.add(np.asarray(y, dtype=float), outcome)
@@ -278,7 +278,8 @@ class Crawl(_PhysicalTask):
 
 
 class Turn(_PhysicalTask):
-    """Turn on the spot: a required heading change per stroke, degrees (CCW +).
+    """Turn: a required heading change per stroke, degrees (CCW +); the stroke may also
+    move the robot forward (the simulated one's turn strokes do, about 3.4 cm).
 
     error = required - measured heading change; converged when |error| <= tolerance.
     Loss = 1/2 (error / 1 degree)^2. The strokes a robot can make bound the turns it can

@@ -17,11 +17,8 @@ each on the disk before the next stroke), ``result.json``.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -180,14 +177,14 @@ def choose(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
         side = "right" if turn.dheading_deg < 0 else "left"
         why += (f" (it turns {side} only, on a circle of radius {radius:.0f} cm, and a crawl "
                 f"stroke moves {crawl.dx_cm:.1f} cm)")
-    return "stop", why + f": give a larger --tolerance or --max-strokes"
+    return "stop", why + ": give a larger --tolerance or --max-strokes"
 
 
 def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedStroke | None,
           out: Path, max_strokes: int, settings: dict[str, Any]) -> dict[str, Any]:
     """Stroke until the goal is reached or cannot be; every stroke recorded in ``out``."""
     from .errors import BadInput
-    from .runlog import atomic_write, fmt
+    from .runlog import append_csv_row, atomic_write, fmt
 
     if out.exists() and any(out.iterdir()):
         raise BadInput(f"output directory {str(out)!r} is not empty: give a new --out")
@@ -199,7 +196,7 @@ def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedS
     pose, truth = Pose(), Pose()
     n = 0
     with open(out / "strokes.csv", "w", newline="") as f:
-        _row(f, COLUMNS)
+        append_csv_row(f, COLUMNS)
         while True:
             kind, why = choose(pose, goal, tolerance_cm, crawl, turn, max_strokes - n)
             if kind in ("done", "stop"):
@@ -211,7 +208,7 @@ def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedS
             if math.isfinite(o.dx_cm):
                 pose = pose.moved(o.dx_cm, o.dy_cm, o.dheading_deg)
             truth = truth.moved(o.true_dx_cm, o.true_dy_cm, o.true_dheading_deg)
-            _row(f, [fmt(v) for v in (
+            append_csv_row(f, [fmt(v) for v in (
                 n, kind, float(o.angles_deg[0]), float(o.angles_deg[1]), float(o.dx_cm),
                 float(o.dy_cm), float(o.dheading_deg), pose.x, pose.y, pose.heading,
                 pose.distance(goal), truth.x, truth.y, truth.heading, truth.distance(goal))])
@@ -220,14 +217,6 @@ def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedS
               "true_distance_cm": truth.distance(goal) if math.isfinite(truth.x) else None}
     atomic_write(out / "result.json", json.dumps(result, indent=2) + "\n")
     return result
-
-
-def _row(f, cells) -> None:
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(cells)
-    f.write(buf.getvalue())
-    f.flush()
-    os.fsync(f.fileno())
 
 
 # -- CLI ----------------------------------------------------------------------------------

@@ -90,6 +90,15 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def append_csv_row(f, cells) -> None:
+    """Write one CSV row to the open file ``f`` and make it reach the disk (flush, fsync)."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(cells)
+    f.write(buf.getvalue())
+    f.flush()
+    os.fsync(f.fileno())
+
+
 def fmt(v: Any) -> str:
     """CSV cell: floats written with repr so they read back exactly; NaN as empty."""
     if isinstance(v, float):
@@ -208,11 +217,7 @@ class RunLog:
         os.fsync(self._nets.fileno())
 
     def _write_csv_line(self, cells: list[str]) -> None:
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow(cells)
-        self._csv.write(buf.getvalue())
-        self._csv.flush()
-        os.fsync(self._csv.fileno())
+        append_csv_row(self._csv, cells)
 
     def save_trained(self, network_json: str) -> Path:
         atomic_write(self.folder / TRAINED, network_json)
@@ -287,11 +292,8 @@ def _repair(folder: Path, columns: list[str], states: list[dict[str, Any]]) -> N
         lines = nets.read_bytes().splitlines(keepends=True)
         if len(lines) != n or (lines and not lines[-1].endswith(b"\n")):
             atomic_write(nets, b"".join(lines[:n]).decode())
-    if not (folder / CSV).exists():  # killed while the run was being created
-        rows, raw = [], b""
-    else:
-        rows = read_rows(folder)
-        raw = (folder / CSV).read_bytes()
+    raw = (folder / CSV).read_bytes() if (folder / CSV).exists() else b""  # b"": killed
+    rows = _parse_rows(raw.decode("utf-8"))                                # while created
     if len(rows) != n or not raw.endswith(b"\n"):
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -306,8 +308,10 @@ def read_rows(folder: str | Path) -> list[dict[str, str]]:
     path = Path(folder) / CSV
     if not path.exists():
         raise BadInput(f"{str(path)!r} is missing: not an onearm run directory")
-    text = path.read_text(encoding="utf-8")
+    return _parse_rows(path.read_text(encoding="utf-8"))
+
+
+def _parse_rows(text: str) -> list[dict[str, str]]:
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
-    rows = list(csv.DictReader(io.StringIO(text)))
-    return rows
+    return list(csv.DictReader(io.StringIO(text)))
