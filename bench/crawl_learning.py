@@ -69,7 +69,7 @@ def grid_best(heading_tol: float, step: float = 5.0) -> dict:
             / f"onearm_grid_step{step:g}_heading{heading_tol:g}_{_sim_key()}.json")
     if path.exists():
         return json.loads(path.read_text())
-    from onearm.robots.sim import grid_search
+    from onearm.robots.sim.robot import grid_search
 
     t0 = time.perf_counter()
     rows = grid_search(step_deg=step, max_abs_dheading_deg=heading_tol)
@@ -82,7 +82,7 @@ def grid_best(heading_tol: float, step: float = 5.0) -> dict:
 
 
 def _robot(seed: int):
-    from onearm.robots.sim import SimRobot
+    from onearm.robots.sim.robot import SimRobot
 
     return SimRobot(rng=np.random.default_rng([seed, ROBOT_STREAM]), trace=False)
 
@@ -92,7 +92,7 @@ def run_onearm(overrides: dict, seed: int, budget: int, heading_tol: float):
     from onearm.baselines.common import BudgetExhausted, RecordingRobot
     from onearm.config import RunConfig
     from onearm.factory import make_angle_map, make_task
-    from onearm.learn import train
+    from onearm.learner.loop import train
 
     cfg = RunConfig.from_dict(dict(robot="sim", task="crawl", required_dx_cm=None,
                                    heading_tolerance_deg=heading_tol, seed=seed,

@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/generations.py --seeds 100
 
-Each run goes through the product's own loop (onearm.learn.train with the kinematic
+Each run goes through the product's own loop (onearm.learner.loop.train with the kinematic
 robot), writing its records to a temporary folder (on /dev/shm when it exists, so the
 figure is about learning, not the disk). Prints a markdown table: median, p10, p90 of the
 generations to reach the tolerance, and failures (not converged in --max-generations).
@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from onearm.config import RunConfig
-from onearm.learn import train
+from onearm.learner.loop import train
 
 CASES = {"Case 1 (lr 0.8, tol 1°)": dict(lr=0.8, tolerance=1.0, paper=148),
          "Case 2 (lr 0.5, tol 5°)": dict(lr=0.5, tolerance=5.0, paper=156)}

@@ -5,7 +5,7 @@
 Three figures per hidden size, measured interleaved in one run, medians over repeats:
   compute   forward + task gradient + backprop + optimizer step (what a generation costs
             the Pi's CPU, besides the stroke itself)
-  loop      the whole generation loop (onearm.learn.train with the kinematic robot),
+  loop      the whole generation loop (onearm.learner.loop.train with the kinematic robot),
             records written to /dev/shm (memory): compute + JSON + CSV + fsync calls
   loop/disk the same with records on the working disk (fsync twice per generation)
 """
@@ -19,13 +19,13 @@ import time
 
 import numpy as np
 
-from onearm.angles import AngleMap
+from onearm.learner.angles import AngleMap
 from onearm.config import RunConfig
-from onearm.learn import train
-from onearm.network import Network
-from onearm.optim import make_optimizer
+from onearm.learner.loop import train
+from onearm.learner.network import Network
+from onearm.learner.optim import make_optimizer
 from onearm.robots.kinematic import KinematicRobot
-from onearm.tasks import TargetAngles
+from onearm.tasks.target import TargetAngles
 
 
 def compute_us(hidden: int, optimizer: str, n: int) -> float:
@@ -50,7 +50,7 @@ def crawl_compute_us(n: int) -> float:
     """A crawl generation's learner compute with the online response model (H = 20, gd):
     the local fit over the recent strokes, backprop and the step; strokes are synthetic
     (a smooth response) and cost nothing here."""
-    from onearm.crawl import Crawl
+    from onearm.tasks.physical import Crawl
     from onearm.robots.base import Outcome
 
     rng = np.random.default_rng(0)

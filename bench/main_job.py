@@ -21,8 +21,8 @@ import numpy as np
 
 def one(seed: int) -> tuple[str, int, int, float, float]:
     from onearm.config import RunConfig
-    from onearm.learn import train
-    from onearm.runlog import read_rows
+    from onearm.learner.loop import train
+    from onearm.learner.runlog import read_rows
 
     root = "/dev/shm" if os.path.isdir("/dev/shm") else None
     with tempfile.TemporaryDirectory(dir=root) as tmp:

@@ -34,9 +34,9 @@ def timed(store: dict, key: str, fn):
 
 
 def one_run(strokes: int, seed: int) -> dict[str, float]:
-    import onearm.robots.pi as pi_mod
+    import onearm.robots.pi.robot as pi_mod
     from onearm.hardware.pwm import SysfsPWM
-    from onearm.robots.pi import PiRobot
+    from onearm.robots.pi.robot import PiRobot
 
     robot = PiRobot.emulated(seed)
     acc: dict[str, float] = {}
@@ -108,7 +108,7 @@ def main() -> None:
     print(f"| stroke's servo time (emulated, the arm moving and resting) | {1e3 * med['stroke']:.0f} |")
     print(f"| servo writes (sysfs duty_cycle/enable) | {1e3 * med.get('servo', 0):.2f} |")
     print(f"| FIFO reads (I2C transfers + decode, fake bus) | {1e3 * med.get('fifo', 0):.2f} |")
-    print(f"| estimator (onearm.estimate) | {1e3 * med.get('estimate', 0):.2f} |")
+    print(f"| estimator (onearm.sensing.estimate) | {1e3 * med.get('estimate', 0):.2f} |")
     print(f"| I2C wire time at 100 kHz (computed, {med['transfers']:.0f} transfers) | {1e3 * wire_s:.1f} |")
     print(f"| emulated world (MuJoCo + fake devices; not on the Pi) | {1e3 * med.get('world', 0):.1f} |")
     print(f"| wall time of the emulated generation | {1e3 * med['total']:.1f} |")

@@ -18,7 +18,7 @@ import numpy as np
 def main() -> None:
     import mujoco
 
-    from onearm.robots.sim import SimRobot
+    from onearm.robots.sim.robot import SimRobot
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--strokes", type=int, default=40)

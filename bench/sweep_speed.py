@@ -1,5 +1,5 @@
-"""Runs per second of the sweep: vectorized (onearm.batched) against one at a time
-(onearm.learn.train, as `onearm train` runs it, records and all), on the same configs,
+"""Runs per second of the sweep: vectorized (onearm.studies.batched) against one at a time
+(onearm.learner.loop.train, as `onearm train` runs it, records and all), on the same configs,
 side by side in one process; medians over repeats. Prints a markdown table.
 
     .venv/bin/python bench/sweep_speed.py [--repeats 5] [--full]
@@ -18,9 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from onearm.batched import run_group
+from onearm.studies.batched import run_group
 from onearm.config import RunConfig
-from onearm.learn import train
+from onearm.learner.loop import train
 
 HIDDEN = (2, 10, 25)
 LRS = (0.3, 0.8)
@@ -54,7 +54,7 @@ def vectorized() -> tuple[float, int]:
 
 
 def full_study() -> tuple[float, int]:
-    from onearm.sweep import make_grid, sweep
+    from onearm.studies.sweep import make_grid, sweep
 
     grid = make_grid({"hidden": "1:40", "lr": "0.1:1.0:10", "tolerance": [0.1, 0.5, 1, 2, 5],
                       "seeds": 100})

@@ -16,7 +16,7 @@ def onearm_cmd() -> list[str]:
 @pytest.fixture
 def run_cli():
     """Run ``onearm`` in-process through main(argv); returns (code, stdout, stderr)."""
-    from onearm.cli import main
+    from onearm.cli.main import main
 
     def run(*argv, capsys=None):
         return main(list(argv))

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from onearm.angles import AngleMap
+from onearm.learner.angles import AngleMap
 from onearm.errors import BadInput
 
 

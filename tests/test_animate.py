@@ -10,8 +10,8 @@ import pytest
 pytest.importorskip("matplotlib")
 PIL = pytest.importorskip("PIL.Image")
 
-import onearm.cli as cli
-from onearm import animate as A
+import onearm.cli.main as cli
+from onearm.reports import animate as A
 
 COLUMNS = ["generation", "servo1_deg", "servo2_deg", "error_dx_cm", "error_heading_deg", "loss",
            "dx_cm", "true_dx_cm"]
@@ -19,7 +19,7 @@ COLUMNS = ["generation", "servo1_deg", "servo2_deg", "error_dx_cm", "error_headi
 
 @pytest.fixture(autouse=True)
 def animate_command(monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("onearm.animate",))
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("onearm.reports.animate",))
 
 
 def run(capsys, *argv):

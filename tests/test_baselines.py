@@ -14,7 +14,7 @@ pytest.importorskip("cma")
 from onearm.baselines import LEARNERS, RecordingRobot, measured_reward, trials_to_success  # noqa: E402
 from onearm.baselines.common import BudgetExhausted, StrokeRecord  # noqa: E402
 from onearm.robots.base import Outcome  # noqa: E402
-from onearm.robots.sim import SimRobot  # noqa: E402
+from onearm.robots.sim.robot import SimRobot  # noqa: E402
 
 BUDGET = 14  # more than one CMA-ES generation (6) and some Q-learning moves
 

@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onearm.batched import STATUS, VECTOR_OPTIMIZERS, VECTOR_SCHEDULES, run_group, vectorizable
+from onearm.studies.batched import STATUS, VECTOR_OPTIMIZERS, VECTOR_SCHEDULES, run_group, vectorizable
 from onearm.config import RunConfig
-from onearm.learn import train
+from onearm.learner.loop import train
 
 # Every vectorized optimizer and schedule; small and large H, low and high rate.
 COMBOS = [(o, "constant") for o in VECTOR_OPTIMIZERS] + [

@@ -5,8 +5,8 @@ import sys
 import numpy as np
 import pytest
 
-from onearm.cli import main
-from onearm.network import Network
+from onearm.cli.main import main
+from onearm.learner.network import Network
 
 CASE1 = ["train", "--hidden", "2", "--lr", "0.8", "--tolerance", "1", "--target", "90", "120"]
 

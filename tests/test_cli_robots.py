@@ -3,8 +3,8 @@
 
 import pytest
 
-from onearm.cli import main
-from onearm.runlog import read_rows
+from onearm.cli.main import main
+from onearm.learner.runlog import read_rows
 
 pytest.importorskip("mujoco")
 
@@ -89,7 +89,7 @@ def test_init_network_is_the_start_of_a_crawl_run(tmp_path, capsys):
     first = read_rows(tmp_path / "b")[0]
     # no exploration: generation 1 is the given network's own stroke
     assert int(first["trials"]) == 1 + int(first["probes"])
-    from onearm.network import load_network
+    from onearm.learner.network import load_network
 
     y = load_network(net).forward(float(first["input"]))
     assert [float(first["command1_deg"]), float(first["command2_deg"])] == \

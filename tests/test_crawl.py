@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from onearm.angles import AngleMap
+from onearm.learner.angles import AngleMap
 from onearm.config import RunConfig
-from onearm.crawl import Crawl, ResponseModel, Turn
-from onearm.learn import train
+from onearm.tasks.physical import Crawl, ResponseModel, Turn
+from onearm.learner.loop import train
 from onearm.robots.base import Outcome
-from onearm.runlog import read_rows
+from onearm.learner.runlog import read_rows
 
 
 class AnalyticRobot:

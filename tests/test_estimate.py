@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from onearm.estimate import estimate_stroke
-from onearm.imu import G, MPU6050Config, MPU6050Model
+from onearm.sensing.estimate import estimate_stroke
+from onearm.sensing.mpu6050_model import G, MPU6050Config, MPU6050Model
 
 FS = 500.0
 REST = 0.1
@@ -80,7 +80,7 @@ def test_rejects_too_short_input():
 
 def test_simulated_good_stroke_within_stated_error():
     pytest.importorskip("mujoco")
-    from onearm.robots.sim import SimRobot
+    from onearm.robots.sim.robot import SimRobot
 
     r = SimRobot(seed=0, trace=False)
     for _ in range(3):
@@ -91,7 +91,7 @@ def test_simulated_good_stroke_within_stated_error():
 
 
 def test_still_rule_passes_noise_and_rejects_motion():
-    from onearm.estimate import StillRule
+    from onearm.sensing.estimate import StillRule
 
     for fs in (200.0, 500.0):
         cfg = MPU6050Config(sample_hz=fs)
@@ -114,7 +114,7 @@ def test_still_rule_passes_noise_and_rejects_motion():
 
 
 def test_wait_still_holds_until_still_or_gives_up():
-    from onearm.gaits import Stroke
+    from onearm.robots.stroke import Stroke
 
     gait = Stroke(max_settle_s=1.0, check_s=0.02)
     held = []

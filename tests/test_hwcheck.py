@@ -104,7 +104,7 @@ def test_imu_bias_saved_into_the_config(tmp_path):
 
 
 def test_test_stroke_prints_the_estimate(tmp_path):
-    from onearm.robots.pi import PiRobot
+    from onearm.robots.pi.robot import PiRobot
 
     tree, bus, clock = FakePWMTree(tmp_path), FakeMPU6050Bus(at_rest()), EmulatedClock()
     clock.listeners += [tree.service, bus.advance_to]

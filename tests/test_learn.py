@@ -3,13 +3,13 @@ import json
 import numpy as np
 import pytest
 
-from onearm.angles import AngleMap
+from onearm.learner.angles import AngleMap
 from onearm.config import RunConfig
-from onearm.learn import train
-from onearm.network import load_network
+from onearm.learner.loop import train
+from onearm.learner.network import load_network
 from onearm.robots.kinematic import KinematicRobot
-from onearm.runlog import read_rows
-from onearm.tasks import TargetAngles
+from onearm.learner.runlog import read_rows
+from onearm.tasks.target import TargetAngles
 
 
 def case1(**kw):
@@ -43,7 +43,7 @@ def test_records_hold_every_generation_and_its_network(tmp_path):
     assert [n["generation"] for n in nets] == list(range(1, res.generations + 1))
     # the recorded network reproduces the recorded angles of its generation
     amap = AngleMap.preset("servo")
-    from onearm.network import Network
+    from onearm.learner.network import Network
 
     for n, r in zip(nets[::17], rows[::17]):
         net = Network.from_dict(n["network"])

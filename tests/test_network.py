@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from onearm.errors import BadInput
-from onearm.network import Network, load_network, sigmoid
+from onearm.learner.network import Network, load_network, sigmoid
 
 
 def test_init_uniform_in_unit_interval_and_seeded():

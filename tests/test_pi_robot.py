@@ -13,7 +13,7 @@ from onearm.errors import BadInput, HardwareError
 from onearm.hardware.fakes import G, EmulatedClock, FakeMPU6050Bus, FakePWMTree, at_rest
 from onearm.hardware.servo import load_servo_configs
 from onearm.robots.base import Robot
-from onearm.robots.pi import PiRobot, Terminated
+from onearm.robots.pi.robot import PiRobot, Terminated
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "pi.toml"
 REST_DEG = [c.rest_deg for c in load_servo_configs(EXAMPLE)]
@@ -137,9 +137,9 @@ def test_safe_run_closes_on_normal_exit_and_exceptions(tmp_path):
 
 def test_pi_modules_import_without_mujoco():
     code = ("import sys; sys.modules['mujoco'] = None\n"
-            "import onearm.robots.pi, onearm.hardware.fakes, onearm.hardware.check, "
+            "import onearm.robots.pi.robot, onearm.hardware.fakes, onearm.hardware.check, "
             "onearm.hardware.calibration\n"
-            "assert 'onearm.robots.sim' not in sys.modules\n")
+            "assert 'onearm.robots.sim.robot' not in sys.modules\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
 
@@ -150,13 +150,13 @@ mujoco = pytest.importorskip("mujoco")
 
 
 def test_example_rest_pose_is_the_simulators_home():
-    from onearm.robots.sim import SimPhysics
+    from onearm.robots.sim.robot import SimPhysics
 
     assert REST_DEG == pytest.approx(SimPhysics().home_deg.tolist(), abs=1e-6)
 
 
 def test_emulated_stroke_matches_the_simulator():
-    from onearm.robots.sim import SimRobot
+    from onearm.robots.sim.robot import SimRobot
 
     robot = PiRobot.emulated(seed=0)
     sim = SimRobot(seed=0, trace=False)
@@ -182,7 +182,7 @@ def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
 
 
 def test_emulated_stroke_ends_still_by_the_simulators_rule():
-    from onearm.estimate import StillRule
+    from onearm.sensing.estimate import StillRule
 
     robot = PiRobot.emulated(seed=0)
     rule = robot.still_rule()  # the shared rule, thresholds from the MPU6050 noise model
@@ -206,8 +206,8 @@ def test_fault_during_training_stops_safely_and_the_run_resumes(tmp_path):
     pytest.importorskip("mujoco")
     from onearm.config import RunConfig
     from onearm.factory import make_angle_map, make_task
-    from onearm.learn import train
-    from onearm.runlog import read_rows
+    from onearm.learner.loop import train
+    from onearm.learner.runlog import read_rows
 
     cfg = RunConfig.from_dict(dict(robot="pi", emulate=True, task="crawl", seed=2,
                                    tolerance=1e-9, max_generations=6, explore_strokes=2))

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from onearm.cli import main
+from onearm.cli.main import main
 from onearm.errors import BadInput
 from onearm.reach import LearnedStroke, Pose, choose, plan, reach
 from onearm.robots.base import Outcome

@@ -2,13 +2,13 @@
 
 import pytest
 
-import onearm.cli
-from onearm.cli import main
+import onearm.cli.main
+from onearm.cli.main import main
 
 
 @pytest.fixture(autouse=True)
 def sweep_commands(monkeypatch):
-    monkeypatch.setattr(onearm.cli, "COMMAND_MODULES", ("onearm.sweep",))
+    monkeypatch.setattr(onearm.cli.main, "COMMAND_MODULES", ("onearm.studies.sweep",))
 
 
 def test_report_from_a_results_table(tmp_path, capsys):

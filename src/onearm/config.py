@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .angles import PRESETS
-from .errors import BadInput
+from onearm.learner.angles import PRESETS
+from onearm.errors import BadInput
 
 ROBOTS = ("kinematic", "sim", "pi")
 TASKS = ("target", "crawl", "turn")
@@ -181,7 +181,7 @@ class RunConfig:
         for v in self.target:
             _number("target", v, "--target 90 120")
         self.target = [float(v) for v in self.target]
-        from .optim import OPTIMIZERS, SCHEDULES
+        from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
         _choice("optimizer", self.optimizer, tuple(OPTIMIZERS))
         _choice("schedule", self.schedule, tuple(SCHEDULES))

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import require
+from onearm.errors import require
 
 ENV_ID = "onearm/Crawler-v0"
 
@@ -53,7 +53,7 @@ class OnearmCrawlerEnv(_env_base()):
                  width: int = 320, height: int = 240):
         from gymnasium import spaces
 
-        from .robots.sim import SimRobot
+        from onearm.robots.sim.robot import SimRobot
 
         self.render_mode = render_mode
         self.heading_cost = float(heading_cost)

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .angles import AngleMap
-from .config import RunConfig
-from .errors import BadInput
-from .robots.base import Robot
-from .tasks import TargetAngles, Task
+from onearm.learner.angles import AngleMap
+from onearm.config import RunConfig
+from onearm.errors import BadInput
+from onearm.robots.base import Robot
+from onearm.tasks.target import TargetAngles, Task
 
 #: Offset of the robot's own generator (sensor noise) from the run's seed, so that the
 #: learner's draws and the robot's never share a stream.
@@ -18,18 +18,18 @@ ROBOT_STREAM = 1
 
 def make_robot(config: RunConfig) -> Robot:
     if config.robot == "kinematic":
-        from .robots.kinematic import KinematicRobot
+        from onearm.robots.kinematic import KinematicRobot
 
         return KinematicRobot()
     if config.robot == "sim":
-        from .errors import require
+        from onearm.errors import require
 
         require("mujoco", "sim")
-        from .robots.sim import SimRobot
+        from onearm.robots.sim.robot import SimRobot
 
         return SimRobot(rng=np.random.default_rng([config.seed, ROBOT_STREAM]))
     if config.robot == "pi":
-        from .robots.pi import PiRobot
+        from onearm.robots.pi.robot import PiRobot
 
         if config.emulate:
             return PiRobot.emulated(seed=config.seed, config=config.robot_config)
@@ -50,7 +50,7 @@ def make_angle_map(config: RunConfig, robot: Robot) -> AngleMap:
 def make_task(config: RunConfig, amap: AngleMap, robot: Robot) -> Task:
     if config.task == "target":
         return TargetAngles(config.target, config.tolerance, amap)
-    from .crawl import Crawl, Turn
+    from onearm.tasks.physical import Crawl, Turn
 
     if config.robot == "kinematic":
         raise BadInput(f"task {config.task!r} needs a robot that moves: use --robot sim "

@@ -43,11 +43,11 @@ class LearnedStroke:
 def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
     """The stroke of a converged ``task`` run on ``robot``: the trained network's output
     at the run's input, denormalized as the run did, and what was measured for it."""
-    from .config import load_json_config
-    from .errors import BadInput
-    from .factory import make_angle_map
-    from .network import load_network
-    from .report import load_run
+    from onearm.config import load_json_config
+    from onearm.errors import BadInput
+    from onearm.factory import make_angle_map
+    from onearm.learner.network import load_network
+    from onearm.reports.run_report import load_run
 
     run_dir = Path(run_dir)
     _, rows, result = load_run(run_dir)
@@ -183,8 +183,8 @@ def choose(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
 def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedStroke | None,
           out: Path, max_strokes: int, settings: dict[str, Any]) -> dict[str, Any]:
     """Stroke until the goal is reached or cannot be; every stroke recorded in ``out``."""
-    from .errors import BadInput
-    from .runlog import append_csv_row, atomic_write, fmt
+    from onearm.errors import BadInput
+    from onearm.learner.runlog import append_csv_row, atomic_write, fmt
 
     if out.exists() and any(out.iterdir()):
         raise BadInput(f"output directory {str(out)!r} is not empty: give a new --out")
@@ -240,9 +240,9 @@ def add_commands(sub) -> dict:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    from .config import RunConfig
-    from .errors import BadInput
-    from .factory import make_robot
+    from onearm.config import RunConfig
+    from onearm.errors import BadInput
+    from onearm.factory import make_robot
 
     if not all(math.isfinite(v) for v in args.goal):
         raise BadInput(f"goal {args.goal} is invalid: give two finite numbers in cm")

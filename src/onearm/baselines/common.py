@@ -9,7 +9,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..robots.base import Outcome, Robot
+from onearm.robots.base import Outcome, Robot
 
 #: cm of reward lost per degree of measured heading change beyond the tolerance.
 HEADING_COST_CM_PER_DEG = 1.0

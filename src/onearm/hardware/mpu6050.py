@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import BadInput, HardwareError
+from onearm.errors import BadInput, HardwareError
 
 SMPLRT_DIV, CONFIG, GYRO_CONFIG, ACCEL_CONFIG = 0x19, 0x1A, 0x1B, 0x1C
 FIFO_EN, INT_STATUS, ACCEL_XOUT_H = 0x23, 0x3A, 0x3B

@@ -19,9 +19,9 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..errors import BadInput
-from . import SystemClock
-from .pwm import PWMOutput
+from onearm.errors import BadInput
+from onearm.hardware import SystemClock
+from onearm.hardware.pwm import PWMOutput
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import Outcome
+from onearm.robots.base import Outcome
 
 
 class KinematicRobot:

@@ -1,6 +1,6 @@
 """Many independent runs of the target-angles task at once, with numpy.
 
-Each run here equals :func:`onearm.learn.train` with ``RunConfig(robot="kinematic",
+Each run here equals :func:`onearm.learner.loop.train` with ``RunConfig(robot="kinematic",
 task="target", ...)`` and the same seed, bit for bit: same generation count, same final
 angles and errors (``tests/test_batched.py`` checks it against ``learn.train`` for every
 optimizer and schedule vectorized here). Three facts make that possible and fast:
@@ -24,7 +24,7 @@ trajectories finish (every tolerance met, max generations reached, or diverged).
 Vectorized: optimizers ``gd``, ``momentum``, ``adam``; every schedule (``constant``,
 ``exp``, ``step``, ``inverse``, ``bold``). Not vectorized: ``lm`` (its per-run 2x2 solve
 and Jacobian products are not reproduced bit for bit here) and every other robot or task:
-:mod:`onearm.sweep` runs those one at a time through ``learn.train``.
+:mod:`onearm.studies.sweep` runs those one at a time through ``learn.train``.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .angles import AngleMap
-from .network import Network
+from onearm.learner.angles import AngleMap
+from onearm.learner.network import Network
 
 VECTOR_OPTIMIZERS = ("gd", "momentum", "adam")
 VECTOR_SCHEDULES = ("constant", "exp", "step", "inverse", "bold")
@@ -93,7 +93,7 @@ def initial(hidden: int, seed: int, input_value: float | None = None):
 
 class _LR:
     """Per-run learning rates of a schedule, generation by generation, computed with the
-    same float operations as :mod:`onearm.optim` (a shared factor times lr0, etc.)."""
+    same float operations as :mod:`onearm.learner.optim` (a shared factor times lr0, etc.)."""
 
     def __init__(self, schedule: str, lr0: np.ndarray, decay: float, step_every: int):
         self.schedule, self.lr0, self.decay, self.step_every = schedule, lr0, decay, step_every

@@ -1,9 +1,9 @@
 """The real robot on a Raspberry Pi: two servos on PWM outputs and an MPU6050 on I2C.
 
-:class:`PiRobot` performs the same stroke as the simulator (:class:`onearm.gaits.Stroke`:
+:class:`PiRobot` performs the same stroke as the simulator (:class:`onearm.robots.stroke.Stroke`:
 rest, the poses towards the command and back home, settle), records the IMU through its FIFO at an even
 rate during the whole stroke (rest segments at both ends included), and measures the
-stroke with the shared estimator :func:`onearm.estimate.estimate_stroke`. On the real
+stroke with the shared estimator :func:`onearm.sensing.estimate.estimate_stroke`. On the real
 robot the ``true_*`` fields of the Outcome are NaN.
 
 Safety: any exception during a stroke (a lost IMU, a bus fault, Ctrl-C) moves the servos
@@ -28,14 +28,14 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .. import gaits
-from ..errors import BadInput, HardwareError, require
-from ..estimate import Estimate, StillRule, estimate_stroke
-from ..hardware import SystemClock
-from ..hardware.mpu6050 import MPU6050
-from ..hardware.servo import Servo, ServoConfig, move_together, servo_configs_from
-from ..imu import MPU6050Config
-from .base import NAN, Outcome
+from onearm.robots import stroke as gaits
+from onearm.errors import BadInput, HardwareError, require
+from onearm.sensing.estimate import Estimate, StillRule, estimate_stroke
+from onearm.hardware import SystemClock
+from onearm.hardware.mpu6050 import MPU6050
+from onearm.hardware.servo import Servo, ServoConfig, move_together, servo_configs_from
+from onearm.sensing.mpu6050_model import MPU6050Config
+from onearm.robots.base import NAN, Outcome
 
 STEP_S = 0.02  #: one PWM frame: servo commands and FIFO drains happen this often, s
 
@@ -148,7 +148,7 @@ class PiRobot:
         rest and are released before it propagates.
 
         The stroke ends when the IMU reads the robot as still (the simulator's rule:
-        :meth:`onearm.gaits.Stroke.wait_still`, :class:`onearm.estimate.StillRule`); if
+        :meth:`onearm.robots.stroke.Stroke.wait_still`, :class:`onearm.sensing.estimate.StillRule`); if
         it is not still after the gait's ``max_settle_s`` the stroke is unmeasurable and
         ``dx_cm``, ``dy_cm``, ``dheading_deg`` are NaN."""
         if self._closed:
@@ -342,7 +342,7 @@ def _load(config) -> dict[str, Any]:
 def make_outputs(pwm: dict[str, Any], cfgs: Sequence[ServoConfig], clock, *,
                  pwm_root=None, closers: list | None = None) -> list:
     """PWM outputs for the servos from the ``[pwm]`` table."""
-    from ..hardware import pwm as pwm_mod
+    from onearm.hardware import pwm as pwm_mod
 
     backend = pwm.get("backend", "sysfs")
     closers = closers if closers is not None else []
@@ -452,9 +452,9 @@ class EmulatedWorld:
 def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=None,
                       bus_faults=None, cls=PiRobot) -> PiRobot:
     """See :meth:`PiRobot.emulated`. Imports the simulator (``onearm[sim]``)."""
-    from ..hardware.fakes import EmulatedClock, FakeMPU6050Bus, FakePWMTree, StreamSource
-    from ..imu import MPU6050Config, MPU6050Model
-    from .sim import SimPhysics
+    from onearm.hardware.fakes import EmulatedClock, FakeMPU6050Bus, FakePWMTree, StreamSource
+    from onearm.sensing.mpu6050_model import MPU6050Config, MPU6050Model
+    from onearm.robots.sim.robot import SimPhysics
 
     physics = SimPhysics(xml_path)
     data = _load(config) if config is not None else {}

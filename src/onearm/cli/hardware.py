@@ -29,9 +29,9 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
 def _imu_address(path: str | None) -> tuple[int, int]:
     if not path:
         return 1, 0x68
-    from .config import load_toml
+    from onearm.config import load_toml
 
-    from .errors import BadInput
+    from onearm.errors import BadInput
 
     imu = load_toml(path).get("imu", {})
     try:
@@ -44,7 +44,7 @@ def _imu_address(path: str | None) -> tuple[int, int]:
 
 
 def _check(args) -> int:
-    from .hardware.check import check_hardware
+    from onearm.hardware.check import check_hardware
 
     bus, address = _imu_address(args.robot_config)
     findings = check_hardware(i2c_bus=bus, i2c_dev=f"/dev/i2c-{bus}", address=address)
@@ -57,9 +57,9 @@ def _check(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from .errors import BadInput
-    from .hardware.calibration import calibrate_imu, save_imu_bias, sweep_servo, test_stroke
-    from .robots.pi import PiRobot
+    from onearm.errors import BadInput
+    from onearm.hardware.calibration import calibrate_imu, save_imu_bias, sweep_servo, test_stroke
+    from onearm.robots.pi.robot import PiRobot
 
     if not args.emulate and not args.robot_config:
         raise BadInput("calibrate needs --robot-config FILE.toml (start from "

@@ -13,7 +13,7 @@ commanded angles (shoulder S, elbow E), servo by servo:
 6. ``settle`` hold home until the robot is at rest: the IMU's second rest segment.
               At least ``settle_end_s + rest_end_s``; then, in steps of ``check_s``,
               until the IMU says the robot has been still for the last ``rest_end_s``
-              (:class:`onearm.estimate.StillRule`), for at most ``max_settle_s`` in all
+              (:class:`onearm.sensing.estimate.StillRule`), for at most ``max_settle_s`` in all
               (:meth:`Stroke.wait_still`). A robot still rolling after that gives an
               unmeasurable stroke: its measured fields are NaN.
 
@@ -45,7 +45,7 @@ class Stroke:
     check_s: float = 0.02
 
     def __post_init__(self) -> None:
-        from .errors import BadInput
+        from onearm.errors import BadInput
 
         for name in ("rest_start_s", "settle_s", "rest_end_s", "settle_end_s", "max_settle_s"):
             v = getattr(self, name)

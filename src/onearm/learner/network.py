@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BadInput
+from onearm.errors import BadInput
 
 FORMAT = "onearm-network/1"
 

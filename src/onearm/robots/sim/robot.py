@@ -12,13 +12,13 @@ Two layers:
       # gyr: (n, 3) true angular velocity at the site, rad/s
       phys.advance(0.1); phys.read_imu()       # lower level: one physics interval, one read
 
-  Feed those values to :class:`onearm.imu.MPU6050Model` to get register counts.
+  Feed those values to :class:`onearm.sensing.mpu6050_model.MPU6050Model` to get register counts.
   Each servo's internal set-point slews towards its commanded angle at the model's
   ``servo_speed_dps`` (paper: 0.10 s/60 deg), then a torque-limited position actuator
   follows it. A NaN target keeps the previous target (the servo holds its pose).
 
-* :class:`SimRobot` performs one stroke per generation (see :mod:`onearm.gaits`), measures
-  it with the MPU6050 model and :func:`onearm.estimate.estimate_stroke`, and returns an
+* :class:`SimRobot` performs one stroke per generation (see :mod:`onearm.robots.stroke`), measures
+  it with the MPU6050 model and :func:`onearm.sensing.estimate.estimate_stroke`, and returns an
   :class:`Outcome` with the estimate, the ground truth and a 50 Hz trace.
 
 Servo convention: servo angle (deg) = joint angle (deg) + 90, so the model's joint range
@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import gaits
-from ..errors import BadInput, require
-from ..estimate import Estimate, StillRule, estimate_stroke
-from ..imu import MPU6050Config, MPU6050Model
-from .base import NAN, Outcome
+from onearm.robots import stroke as gaits
+from onearm.errors import BadInput, require
+from onearm.sensing.estimate import Estimate, StillRule, estimate_stroke
+from onearm.sensing.mpu6050_model import MPU6050Config, MPU6050Model
+from onearm.robots.base import NAN, Outcome
 
 SERVO_OFFSET_DEG = 90.0  # servo angle = joint angle + 90 (see module doc)
 SERVOS = ("shoulder", "elbow")
@@ -272,16 +272,16 @@ class SimPhysics:
 
 
 class SimRobot:
-    """The physics robot: one stroke per :meth:`perform` (see :mod:`onearm.gaits`).
+    """The physics robot: one stroke per :meth:`perform` (see :mod:`onearm.robots.stroke`).
 
     Args:
         seed: seed for the sensor-noise generator, or
         rng: a ``numpy.random.Generator`` to draw sensor biases and noise from.
         imu: MPU6050 configuration (sample rate, ranges, noise).
-        gait: the stroke definition; default :class:`onearm.gaits.Stroke`.
+        gait: the stroke definition; default :class:`onearm.robots.stroke.Stroke`.
         trace: include a 50 Hz trace in each Outcome.
         xml_path: MJCF file; default the packaged model.
-        estimator: ``method`` of :func:`onearm.estimate.estimate_stroke`.
+        estimator: ``method`` of :func:`onearm.sensing.estimate.estimate_stroke`.
     """
 
     def __init__(self, seed: int | None = 0, rng: np.random.Generator | None = None,
@@ -302,8 +302,8 @@ class SimRobot:
     def perform(self, angles_deg) -> Outcome:
         """One stroke towards ``angles_deg`` (shoulder, elbow; degrees, clamped).
 
-        The stroke ends when the IMU reads the robot as still (:meth:`onearm.gaits.
-        Stroke.wait_still`, :class:`onearm.estimate.StillRule`). If it is still moving
+        The stroke ends when the IMU reads the robot as still (:meth:`onearm.robots.stroke.
+        Stroke.wait_still`, :class:`onearm.sensing.estimate.StillRule`). If it is still moving
         after the gait's ``max_settle_s``, the stroke is unmeasurable: ``dx_cm``,
         ``dy_cm`` and ``dheading_deg`` are NaN (the ``true_*`` fields are filled as
         always); learners skip such strokes."""

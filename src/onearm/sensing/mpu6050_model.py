@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import BadInput
+from onearm.errors import BadInput
 
 G = 9.80665  # m/s^2, standard gravity (the MPU6050 datasheet's g)
 

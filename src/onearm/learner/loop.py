@@ -4,7 +4,7 @@ generation 1 -> input value (seeded, recorded) -> feedforward -> denormalize -> 
 performs the stroke -> the task's error -> within tolerance on every output? save the
 network and stop : dLoss/dy -> backpropagation -> optimizer step -> next generation.
 
-Every generation reaches the disk (see :mod:`onearm.runlog`) before the next one starts;
+Every generation reaches the disk (see :mod:`onearm.learner.runlog`) before the next one starts;
 ``train(..., resume=True)`` continues from the last completed generation and, with the
 same seed, ends exactly as an uninterrupted run would.
 """
@@ -20,15 +20,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import __version__
-from .angles import AngleMap
-from .config import RunConfig
-from .errors import BadInput
-from .network import Network, load_network
-from .optim import make_optimizer
-from .robots.base import Outcome, Robot
-from .runlog import RunLog, atomic_write
-from .tasks import Task
+from onearm import __version__
+from onearm.learner.angles import AngleMap
+from onearm.config import RunConfig
+from onearm.errors import BadInput
+from onearm.learner.network import Network, load_network
+from onearm.learner.optim import make_optimizer
+from onearm.robots.base import Outcome, Robot
+from onearm.learner.runlog import RunLog, atomic_write
+from onearm.tasks.target import Task
 
 #: Name of the copy of ``--init-network`` kept in the run directory.
 INIT_NETWORK = "initial_network.json"
@@ -66,7 +66,7 @@ def columns_for(task: Task) -> list[str]:
 
 def build(config: RunConfig) -> tuple[AngleMap, Robot, Task]:
     """The angle map, robot and task a config asks for."""
-    from .factory import make_angle_map, make_robot, make_task
+    from onearm.factory import make_angle_map, make_robot, make_task
 
     robot = make_robot(config)
     try:
@@ -204,7 +204,7 @@ def fit_outputs(net: Network, x: float, y_target: np.ndarray, tol: float = 1e-4,
     """Levenberg-Marquardt steps of the parameters (each output moving at most 0.1) until
     ``net.forward(x)`` is within ``tol`` of ``y_target`` (network units): the loss of the
     target-angles task, with no stroke."""
-    from .optim import LevenbergMarquardt, Schedule
+    from onearm.learner.optim import LevenbergMarquardt, Schedule
 
     lm = LevenbergMarquardt(Schedule(1.0), damping=1e-3, max_step=0.1)
     for step in range(1, max_steps + 1):

@@ -13,7 +13,7 @@ same output it does only the rest. A different grid into the same folder is refu
 :func:`read_results` merges the parts of a finished or unfinished sweep.
 
 Runs of the kinematic robot on the target-angles task are trained many at a time by
-:mod:`onearm.batched` (bit-identical to ``learn.train``); every other run (other robots or
+:mod:`onearm.studies.batched` (bit-identical to ``learn.train``); every other run (other robots or
 tasks, the ``lm`` optimizer, or ``--engine serial``) goes through ``learn.train`` itself
 in a temporary run directory. Chunks run in parallel processes, or as Ray tasks with
 ``--ray ADDRESS``.
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import BadInput
+from onearm.errors import BadInput
 
 FORMAT = "onearm-sweep/1"
 MANIFEST = "manifest.json"
@@ -174,13 +174,13 @@ class Grid:
         return {"axes": {a: self.axes[a] for a in AXES}, "fixed": self.fixed}
 
     def config(self, **values):
-        from .config import RunConfig
+        from onearm.config import RunConfig
 
         return RunConfig(**self.fixed, **values)
 
     def validate(self) -> "Grid":
         """Check every axis value and the fixed fields, naming the bad one."""
-        from .config import RunConfig
+        from onearm.config import RunConfig
 
         first = {a: self.axes[a][0] for a in AXES}
         for a in AXES:
@@ -196,7 +196,7 @@ def make_grid(settings: dict[str, Any]) -> Grid:
     """A grid from merged TOML/CLI settings: axis names map to lists or range strings;
     ``seeds`` is an alias of ``seed``; other keys are fixed RunConfig fields. A physical
     task's defaults (``config.TASK_DEFAULTS``) fill the settings not given, as in train."""
-    from .config import TASK_DEFAULTS, RunConfig
+    from onearm.config import TASK_DEFAULTS, RunConfig
 
     settings = dict(settings)
     if "seeds" in settings:
@@ -233,7 +233,7 @@ def plan(grid: Grid, engine: str = "auto", batch_trajectories: int = DEFAULT_BAT
     """Cut the grid into chunks: each a group (one value per GROUP_AXES) and the lr, seed
     and tolerance values it covers. Batched chunks hold every lr and tolerance for a block
     of seeds; serial chunks at most ``serial_runs`` runs. Deterministic for a grid."""
-    from .batched import vectorizable
+    from onearm.studies.batched import vectorizable
 
     chunks = []
     ax = grid.axes
@@ -296,7 +296,7 @@ def _base_row(config) -> dict[str, Any]:
 def _batched_rows(grid: Grid, chunk: dict[str, Any]) -> list[dict[str, Any]]:
     import numpy as np
 
-    from .batched import STATUS, run_group
+    from onearm.studies.batched import STATUS, run_group
 
     g = chunk["group"]
     lrs, seeds, tols = chunk["lr"], chunk["seed"], chunk["tolerance"]
@@ -338,8 +338,8 @@ def _serial_rows(grid: Grid, chunk: dict[str, Any]) -> list[dict[str, Any]]:
 def serial_run(config, run_dir: Path) -> dict[str, Any]:
     """One run through ``learn.train`` (any robot and task); its row of the table, with
     the overshoot statistics read back from the run's generations.csv."""
-    from .learn import train
-    from .runlog import read_rows
+    from onearm.learner.loop import train
+    from onearm.learner.runlog import read_rows
 
     t0 = time.perf_counter()
     nan = float("nan")
@@ -367,7 +367,7 @@ def serial_run(config, run_dir: Path) -> dict[str, Any]:
 
 def _stats(rows: list[dict[str, str]], n_err: int, run_dir: Path) -> dict[str, Any]:
     """sign_changes, overshoot and rises over a run's generations (see COLUMNS); the
-    same definitions as :mod:`onearm.batched`."""
+    same definitions as :mod:`onearm.studies.batched`."""
     columns = json.loads((run_dir / "config.json").read_text())["columns"]
     names = columns[3:3 + n_err]  # learn.columns_for: base columns, then the errors
     flips, rises, over = 0, 0, 0.0
@@ -397,7 +397,7 @@ def _schema():
 def _write_parquet(table, path: Path) -> None:
     import pyarrow.parquet as pq
 
-    from .runlog import atomic_path
+    from onearm.learner.runlog import atomic_path
 
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
@@ -409,7 +409,7 @@ def _part_path(out: Path, chunk_id: int) -> Path:
 
 def open_output(out: Path, manifest: dict[str, Any]) -> None:
     """Create the folder and its manifest, or check an existing one holds this sweep."""
-    from .runlog import atomic_write
+    from onearm.learner.runlog import atomic_write
 
     mpath = out / MANIFEST
     if mpath.exists():
@@ -529,7 +529,7 @@ def sweep(grid: Grid, out: str | Path, *, engine: str = "auto", workers: int | N
 
 def _preflight(grid: Grid) -> None:
     """Build each robot/task pair once, so a missing simulator fails before any run."""
-    from .learn import build
+    from onearm.learner.loop import build
 
     for robot, task in itertools.product(grid.axes["robot"], grid.axes["task"]):
         cfg = grid.config(**{a: grid.axes[a][0] for a in AXES})
@@ -558,7 +558,7 @@ def _run_pool(workers: int, gd, todo, save) -> None:
 
 
 def _run_ray(address: str, gd, todo, save) -> None:
-    from .errors import require
+    from onearm.errors import require
 
     ray = require("ray", "ray")
     if not ray.is_initialized():  # a driver that already joined a cluster keeps it
@@ -578,7 +578,7 @@ def _merge(out: Path, n_chunks: int) -> None:
 
 # -- CLI ---------------------------------------------------------------------------------------
 def _settings_from_args(args) -> dict[str, Any]:
-    from .config import load_toml
+    from onearm.config import load_toml
 
     settings: dict[str, Any] = {}
     if args.config:
@@ -634,7 +634,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_study_report(args) -> int:
-    from .studies import study_report
+    from onearm.studies.report import study_report
 
     path = study_report(args.results, args.out)
     print(f"report written to {path}")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BadInput
+from onearm.errors import BadInput
 
 PRESETS: dict[str, tuple[float, float]] = {
     "servo": (0.0, 180.0),

@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import BadInput
-from .robots.base import Outcome
-from .tasks import Trial
+from onearm.errors import BadInput
+from onearm.robots.base import Outcome
+from onearm.tasks.target import Trial
 
 GRADIENTS = ("model", "fd", "spsa")
 MEASURED = ("dx_cm", "dy_cm", "dheading_deg")

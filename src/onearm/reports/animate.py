@@ -28,7 +28,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import BadInput, require
+from onearm.errors import BadInput, require
 
 MAX_FRAMES = 600
 FPS = 25
@@ -94,7 +94,7 @@ class Run:
 
 def load(run_dir: str | Path) -> Run:
     """A run's traced strokes and CSV rows; BadInput if it is not a run or has no traces."""
-    from .report import load_run
+    from onearm.reports.run_report import load_run
 
     folder = Path(run_dir)
     meta, rows, _ = load_run(folder)
@@ -464,7 +464,7 @@ def animate(run_dir: str | Path, out: str | Path | None = None, generations: str
             raise BadInput(f"--out {str(path)!r}: MP4 needs ffmpeg (on the PATH, or pip install "
                            "imageio-ffmpeg); or write a .gif")
     scene = Scene(run, strokes, run.strokes, size, dpi)
-    from .runlog import atomic_path
+    from onearm.learner.runlog import atomic_path
 
     try:
         with atomic_path(path, suffix=path.suffix) as tmp:
@@ -561,7 +561,7 @@ def stills(run_dir: str | Path, generations: str | None = None, out: str | Path 
     fig.suptitle(f"onearm {run.task} on the {run.robot} robot — {run.folder.name}",
                  fontsize=10)
     fig.tight_layout()
-    from .runlog import atomic_path
+    from onearm.learner.runlog import atomic_path
 
     try:
         with atomic_path(path, suffix=".png") as tmp:

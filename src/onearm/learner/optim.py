@@ -6,7 +6,7 @@ then decreasing it gradually"): see :data:`SCHEDULES`. Faster options: ``momentu
 (Nesterov), ``adam``, and ``lm`` (Levenberg-Marquardt in output space: the parameter step
 of least norm that moves the outputs by ``-lr * dLoss/dy``, damped by ``damping``).
 
-Every optimizer updates a :class:`~onearm.network.Network` in place with
+Every optimizer updates a :class:`~onearm.learner.network.Network` in place with
 ``step(net, x, grad_y, generation)`` and checkpoints with ``get_state``/``set_state`` so a
 resumed run equals an uninterrupted one.
 """
@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import BadInput
-from .network import Network
+from onearm.errors import BadInput
+from onearm.learner.network import Network
 
 
 # -- learning-rate schedules -------------------------------------------------------------

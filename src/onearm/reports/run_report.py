@@ -6,8 +6,8 @@ import json
 import math
 from pathlib import Path
 
-from .errors import BadInput
-from .runlog import CONFIG, RESULT, read_rows
+from onearm.errors import BadInput
+from onearm.learner.runlog import CONFIG, RESULT, read_rows
 
 #: The generations Tables 3 and 4 of the paper show (plus the last one).
 PAPER_ROWS = (1, 2, 3, 4, 5, 10, 15, 20, 30, 50, 75, 100)
@@ -107,11 +107,11 @@ def report(run_dir: str | Path, plots: bool = True) -> str:
     meta, rows, result = load_run(run_dir)
     text = summary(meta, rows, result) + "\n" + generation_table(meta, rows)
     if plots and rows:
-        from .plots import write_figures
+        from onearm.reports.figures import write_figures
 
         out = run_dir / "report"
         out.mkdir(exist_ok=True)
-        from .runlog import atomic_write
+        from onearm.learner.runlog import atomic_write
 
         atomic_write(out / "table.md", text)
         paths = write_figures(meta, rows, out)

@@ -34,9 +34,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import __version__
-from .config import RunConfig
-from .errors import BadInput
+from onearm import __version__
+from onearm.config import RunConfig
+from onearm.errors import BadInput
 
 CONFIG = "config.json"
 CSV = "generations.csv"
@@ -170,7 +170,7 @@ class RunLog:
     @classmethod
     def resume(cls, folder: str | Path) -> tuple["RunLog | None", Resumed]:
         """Reopen a run. Returns (None, info) if it had already ended."""
-        from .config import load_json_config
+        from onearm.config import load_json_config
 
         folder = Path(folder)
         if not folder.is_dir():

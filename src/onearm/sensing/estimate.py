@@ -23,7 +23,7 @@ Method (strapdown with zero-velocity update):
 
 Stillness (:class:`StillRule`): both robots end a stroke only once the IMU says the
 robot is still (the ZUPT above assumes it), and report the stroke as unmeasurable (NaN)
-if it is not still within the gait's ``max_settle_s``; see :meth:`onearm.gaits.Stroke.
+if it is not still within the gait's ``max_settle_s``; see :meth:`onearm.robots.stroke.Stroke.
 wait_still`.
 
 imufusion's AHRS was measured as an alternative for step 2 (``method="imufusion"``);
@@ -37,8 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BadInput
-from .imu import MPU6050Config
+from onearm.errors import BadInput
+from onearm.sensing.mpu6050_model import MPU6050Config
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,9 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from .angles import AngleMap
-from .errors import BadInput
-from .robots.base import Outcome
+from onearm.learner.angles import AngleMap
+from onearm.errors import BadInput
+from onearm.robots.base import Outcome
 
 #: ``trial(y)`` performs one stroke for network outputs ``y`` (in (0, 1)) and returns its
 #: Outcome. Supplied by the learner so that every stroke is counted and recorded.
