@@ -19,8 +19,8 @@ import time
 
 import numpy as np
 
-from onearm.learner.angles import AngleMap
 from onearm.config import RunConfig
+from onearm.learner.angles import AngleMap
 from onearm.learner.loop import train
 from onearm.learner.network import Network
 from onearm.learner.optim import make_optimizer
@@ -50,8 +50,8 @@ def crawl_compute_us(n: int) -> float:
     """A crawl generation's learner compute with the online response model (H = 20, gd):
     the local fit over the recent strokes, backprop and the step; strokes are synthetic
     (a smooth response) and cost nothing here."""
-    from onearm.tasks.physical import Crawl
     from onearm.robots.base import Outcome
+    from onearm.tasks.physical import Crawl
 
     rng = np.random.default_rng(0)
     net = Network.random(20, rng)

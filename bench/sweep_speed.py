@@ -18,9 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from onearm.studies.batched import run_group
 from onearm.config import RunConfig
 from onearm.learner.loop import train
+from onearm.studies.batched import run_group
 
 HIDDEN = (2, 10, 25)
 LRS = (0.3, 0.8)

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from onearm.learner.angles import AngleMap
 from onearm.errors import BadInput
+from onearm.learner.angles import AngleMap
 
 
 def test_servo_preset_is_section_2_4():

@@ -11,7 +11,12 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("cma")
 
-from onearm.baselines import LEARNERS, RecordingRobot, measured_reward, trials_to_success  # noqa: E402
+from onearm.baselines import (  # noqa: E402
+    LEARNERS,
+    RecordingRobot,
+    measured_reward,
+    trials_to_success,
+)
 from onearm.baselines.common import BudgetExhausted, StrokeRecord  # noqa: E402
 from onearm.robots.base import Outcome  # noqa: E402
 from onearm.robots.sim.robot import SimRobot  # noqa: E402

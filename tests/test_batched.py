@@ -5,9 +5,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onearm.studies.batched import STATUS, VECTOR_OPTIMIZERS, VECTOR_SCHEDULES, run_group, vectorizable
 from onearm.config import RunConfig
 from onearm.learner.loop import train
+from onearm.studies.batched import (
+    STATUS,
+    VECTOR_OPTIMIZERS,
+    VECTOR_SCHEDULES,
+    run_group,
+    vectorizable,
+)
 
 # Every vectorized optimizer and schedule; small and large H, low and high rate.
 COMBOS = [(o, "constant") for o in VECTOR_OPTIMIZERS] + [

@@ -6,12 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from onearm.learner.angles import AngleMap
 from onearm.config import RunConfig
-from onearm.tasks.physical import Crawl, ResponseModel, Turn
+from onearm.learner.angles import AngleMap
 from onearm.learner.loop import train
-from onearm.robots.base import Outcome
 from onearm.learner.runlog import read_rows
+from onearm.robots.base import Outcome
+from onearm.tasks.physical import Crawl, Turn
+from onearm.tasks.response import ResponseModel
 
 
 class AnalyticRobot:

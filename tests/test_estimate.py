@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from onearm.sensing.estimate import estimate_stroke
-from onearm.sensing.mpu6050_model import G, MPU6050Config, MPU6050Model
+from onearm.sensing.mpu6050_model import MPU6050Model
+from onearm.sensing.mpu6050_spec import G, MPU6050Config
 
 FS = 500.0
 REST = 0.1
@@ -91,7 +92,7 @@ def test_simulated_good_stroke_within_stated_error():
 
 
 def test_still_rule_passes_noise_and_rejects_motion():
-    from onearm.sensing.estimate import StillRule
+    from onearm.sensing.still import StillRule
 
     for fs in (200.0, 500.0):
         cfg = MPU6050Config(sample_hz=fs)

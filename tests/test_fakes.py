@@ -5,8 +5,15 @@ import math
 
 import pytest
 
-from onearm.hardware.fakes import (G, EmulatedClock, FakeMPU6050Bus, FakePCA9685Bus,
-                                   FakePWMTree, StreamSource, at_rest)
+from onearm.hardware.fakes import (
+    EmulatedClock,
+    FakeMPU6050Bus,
+    FakePCA9685Bus,
+    FakePWMTree,
+    G,
+    StreamSource,
+    at_rest,
+)
 
 A = 0x68
 

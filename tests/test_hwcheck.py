@@ -6,7 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from onearm.hardware.calibration import calibrate_imu, save_imu_bias, sweep_servo, test_stroke
+from onearm.hardware.calibration import (
+    calibrate_imu,
+    save_imu_bias,
+    sweep_servo,
+    test_stroke,
+)
 from onearm.hardware.check import check_hardware
 from onearm.hardware.fakes import EmulatedClock, FakeMPU6050Bus, FakePWMTree, at_rest
 from onearm.hardware.mpu6050 import MPU6050

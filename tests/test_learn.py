@@ -3,12 +3,12 @@ import json
 import numpy as np
 import pytest
 
-from onearm.learner.angles import AngleMap
 from onearm.config import RunConfig
+from onearm.learner.angles import AngleMap
 from onearm.learner.loop import train
 from onearm.learner.network import load_network
-from onearm.robots.kinematic import KinematicRobot
 from onearm.learner.runlog import read_rows
+from onearm.robots.kinematic import KinematicRobot
 from onearm.tasks.target import TargetAngles
 
 

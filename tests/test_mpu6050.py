@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from onearm.errors import BadInput, HardwareError
-from onearm.hardware.fakes import G, EmulatedClock, FakeMPU6050Bus, at_rest
+from onearm.hardware.fakes import EmulatedClock, FakeMPU6050Bus, G, at_rest
 from onearm.hardware.mpu6050 import MPU6050
 
 

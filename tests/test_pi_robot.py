@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from onearm.errors import BadInput, HardwareError
-from onearm.hardware.fakes import G, EmulatedClock, FakeMPU6050Bus, FakePWMTree, at_rest
+from onearm.hardware.fakes import EmulatedClock, FakeMPU6050Bus, FakePWMTree, G, at_rest
 from onearm.hardware.servo import load_servo_configs
 from onearm.robots.base import Robot
 from onearm.robots.pi.robot import PiRobot, Terminated
@@ -150,7 +150,7 @@ mujoco = pytest.importorskip("mujoco")
 
 
 def test_example_rest_pose_is_the_simulators_home():
-    from onearm.robots.sim.robot import SimPhysics
+    from onearm.robots.sim.physics import SimPhysics
 
     assert REST_DEG == pytest.approx(SimPhysics().home_deg.tolist(), abs=1e-6)
 
@@ -182,7 +182,7 @@ def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
 
 
 def test_emulated_stroke_ends_still_by_the_simulators_rule():
-    from onearm.sensing.estimate import StillRule
+    from onearm.sensing.still import StillRule
 
     robot = PiRobot.emulated(seed=0)
     rule = robot.still_rule()  # the shared rule, thresholds from the MPU6050 noise model

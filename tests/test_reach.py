@@ -1,7 +1,6 @@
 """onearm reach: reaching a point with the learned strokes, closed loop on the IMU."""
 
 import json
-import math
 
 import numpy as np
 import pytest

@@ -10,7 +10,8 @@ import pytest
 pytest.importorskip("mujoco")
 
 from onearm.robots.base import Robot  # noqa: E402
-from onearm.robots.sim.robot import SimPhysics, SimRobot  # noqa: E402
+from onearm.robots.sim.physics import SimPhysics
+from onearm.robots.sim.robot import SimRobot  # noqa: E402
 
 GOOD = (150.0, 165.0)  # a good stroke of the model (see docs/simulator.md)
 
@@ -157,7 +158,7 @@ def test_no_gross_estimate_errors_over_random_strokes():
 def test_clean_imu_integrates_to_the_chassis_motion():
     """With a noise-free, bias-free IMU the estimate of good strokes is within 0.1 cm:
     read_imu is the integrated motion's, not MuJoCo's explicit qacc (-0.7 cm bias)."""
-    from onearm.sensing.mpu6050_model import MPU6050Config
+    from onearm.sensing.mpu6050_spec import MPU6050Config
 
     clean = MPU6050Config(accel_noise_ug_rthz=0, gyro_noise_dps_rthz=0, accel_bias_mg=0,
                           gyro_bias_dps=0)

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from onearm.learner.angles import PRESETS
 from onearm.errors import BadInput
+from onearm.learner.angles import PRESETS
 
 ROBOTS = ("kinematic", "sim", "pi")
 TASKS = ("target", "crawl", "turn")

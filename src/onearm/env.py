@@ -135,8 +135,8 @@ class OnearmCrawlerEnv(_env_base()):
         import matplotlib
 
         matplotlib.use("Agg", force=False)
-        from matplotlib.figure import Figure
         from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
         ph = self.robot.physics
         x, y, yaw = ph.chassis_pose()

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from onearm.learner.angles import AngleMap
 from onearm.config import RunConfig
 from onearm.errors import BadInput
+from onearm.learner.angles import AngleMap
 from onearm.robots.base import Robot
-from onearm.tasks.target import TargetAngles, Task
+from onearm.tasks.base import Task
+from onearm.tasks.target import TargetAngles
 
 #: Offset of the robot's own generator (sensor noise) from the run's seed, so that the
 #: learner's draws and the robot's never share a stream.

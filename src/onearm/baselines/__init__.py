@@ -14,10 +14,14 @@ strokes, learning only from each stroke's *measured* motion (``dx_cm``,
 
 from __future__ import annotations
 
-from onearm.baselines import cmaes
-from onearm.baselines import qlearning
-from onearm.baselines import random_search
-from onearm.baselines.common import Learner, RecordingRobot, StrokeRecord, measured_reward, trials_to_success
+from onearm.baselines import cmaes, qlearning, random_search
+from onearm.baselines.common import (
+                                Learner,
+                                RecordingRobot,
+                                StrokeRecord,
+                                measured_reward,
+                                trials_to_success,
+)
 
 #: name -> ``run`` function of each baseline.
 LEARNERS: dict[str, Learner] = {"qlearning": qlearning.run, "cmaes": cmaes.run,

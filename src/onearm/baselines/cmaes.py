@@ -14,9 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from onearm.baselines.common import (
+    BudgetExhausted,
+    RecordingRobot,
+    StrokeRecord,
+    measured_reward,
+)
 from onearm.errors import require
 from onearm.robots.base import Robot
-from onearm.baselines.common import BudgetExhausted, RecordingRobot, StrokeRecord, measured_reward
 
 SIGMA0 = 0.25
 

@@ -25,8 +25,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from onearm.baselines.common import (
+    BudgetExhausted,
+    RecordingRobot,
+    StrokeRecord,
+    measured_reward,
+)
 from onearm.robots.base import Robot
-from onearm.baselines.common import BudgetExhausted, RecordingRobot, StrokeRecord, measured_reward
 
 BINS = 9
 ALPHA, GAMMA, EPSILON = 0.8, 0.8, 0.3

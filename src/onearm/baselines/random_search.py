@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from onearm.robots.base import Robot
 from onearm.baselines.common import BudgetExhausted, RecordingRobot, StrokeRecord
+from onearm.robots.base import Robot
 
 
 def run(robot: Robot, budget: int, rng: np.random.Generator,

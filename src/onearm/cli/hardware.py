@@ -30,7 +30,6 @@ def _imu_address(path: str | None) -> tuple[int, int]:
     if not path:
         return 1, 0x68
     from onearm.config import load_toml
-
     from onearm.errors import BadInput
 
     imu = load_toml(path).get("imu", {})
@@ -58,7 +57,12 @@ def _check(args) -> int:
 
 def _calibrate(args) -> int:
     from onearm.errors import BadInput
-    from onearm.hardware.calibration import calibrate_imu, save_imu_bias, sweep_servo, test_stroke
+    from onearm.hardware.calibration import (
+        calibrate_imu,
+        save_imu_bias,
+        sweep_servo,
+        test_stroke,
+    )
     from onearm.robots.pi.robot import PiRobot
 
     if not args.emulate and not args.robot_config:

@@ -26,7 +26,6 @@ stroke does not depend on where the last one left the arm.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 from typing import Callable
 

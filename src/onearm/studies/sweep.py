@@ -539,8 +539,8 @@ def _preflight(grid: Grid) -> None:
 
 
 def _run_pool(workers: int, gd, todo, save) -> None:
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     # forkserver/spawn: the parent may hold threads (Ray, BLAS); fork would copy them.
     ctx = mp.get_context("forkserver")

@@ -22,20 +22,21 @@ import contextlib
 import math
 import signal
 import threading
-import tomllib
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from onearm.robots import stroke as gaits
 from onearm.errors import BadInput, HardwareError, require
-from onearm.sensing.estimate import Estimate, StillRule, estimate_stroke
 from onearm.hardware import SystemClock
 from onearm.hardware.mpu6050 import MPU6050
-from onearm.hardware.servo import Servo, ServoConfig, move_together, servo_configs_from
-from onearm.sensing.mpu6050_model import MPU6050Config
+from onearm.hardware.servo import Servo, move_together, servo_configs_from
+from onearm.robots import stroke as gaits
 from onearm.robots.base import NAN, Outcome
+from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
+from onearm.sensing.estimate import Estimate, estimate_stroke
+from onearm.sensing.mpu6050_spec import MPU6050Config
+from onearm.sensing.still import StillRule
 
 STEP_S = 0.02  #: one PWM frame: servo commands and FIFO drains happen this often, s
 
@@ -137,6 +138,7 @@ class PiRobot:
                 if None).
             bus_faults: ``bus_faults(fake_bus)`` called after set-up, to inject faults.
         """
+        from onearm.robots.pi.emulated import emulated_pi_robot  # imports the simulator
         return emulated_pi_robot(seed, config, pwm_root=pwm_root, xml_path=xml_path,
                                  bus_faults=bus_faults, cls=cls)
 
@@ -326,176 +328,6 @@ class PiRobot:
 # --- building blocks (also used by onearm calibrate and the hardware check) ------------
 
 
-def _load(config) -> dict[str, Any]:
-    if isinstance(config, dict):
-        return config
-    p = Path(config)
-    try:
-        return tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise BadInput(f"robot config {p} not found: give --robot-config examples/pi.toml "
-                       "or a copy of it") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise BadInput(f"robot config {p} is not valid TOML: {exc}") from None
-
-
-def make_outputs(pwm: dict[str, Any], cfgs: Sequence[ServoConfig], clock, *,
-                 pwm_root=None, closers: list | None = None) -> list:
-    """PWM outputs for the servos from the ``[pwm]`` table."""
-    from onearm.hardware import pwm as pwm_mod
-
-    backend = pwm.get("backend", "sysfs")
-    closers = closers if closers is not None else []
-    if backend == "sysfs":
-        root = pwm_root or pwm.get("root", "/sys/class/pwm")
-        outs = []
-        for c in cfgs:
-            outs.append(pwm_mod.SysfsPWM(c.channel, chip=int(pwm.get("chip", 0)), root=root,
-                                         sleep=clock.sleep))
-            closers.append(outs[-1].close)
-        return outs
-    if backend == "pca9685":
-        smbus2 = require("smbus2", "pi")
-        bus = smbus2.SMBus(int(pwm.get("bus", 1)))
-        closers.append(bus.close)
-        chip = pwm_mod.PCA9685(bus, int(pwm.get("address", 0x40)),
-                               float(pwm.get("freq_hz", 50.0)), sleep=clock.sleep)
-        closers.append(chip.close)
-        return [chip.channel(c.channel) for c in cfgs]
-    if backend == "gpiozero":
-        pins = pwm.get("pins", [18, 19])
-        outs = [pwm_mod.GpiozeroPWM(int(pins[i])) for i in range(len(cfgs))]
-        closers.extend(o.close for o in outs)
-        return outs
-    raise BadInput(f"[pwm] backend = {backend!r} is unknown: use sysfs, pca9685 or gpiozero")
-
-
-IMU_FIELDS = ("bus", "address", "accel_range_g", "gyro_range_dps", "dlpf", "sample_rate_hz",
-              "retries", "gyro_bias_rads")
-
-
-def make_imu(bus, imu_cfg: dict[str, Any], clock) -> MPU6050:
-    """The MPU6050 from the ``[imu]`` table (``bus`` there is the I2C bus number)."""
-    unknown = set(imu_cfg) - set(IMU_FIELDS)
-    if unknown:
-        raise BadInput(f"[imu] has unknown field(s) {', '.join(sorted(unknown))}: use "
-                       f"{', '.join(IMU_FIELDS)}")
-    kw = {k: imu_cfg[k] for k in ("address", "accel_range_g", "gyro_range_dps", "dlpf",
-                                   "sample_rate_hz", "retries") if k in imu_cfg}
-    imu = MPU6050(bus, sleep=clock.sleep, **kw)
-    if "gyro_bias_rads" in imu_cfg:
-        imu.bias.gyro_rads = np.asarray(imu_cfg["gyro_bias_rads"], dtype=float)
-    return imu
-
-
-def make_gait(data: dict[str, Any]) -> gaits.Stroke:
-    st = data.get("stroke", {})
-    try:
-        return gaits.Stroke(**st)
-    except TypeError:
-        raise BadInput(f"[stroke] fields {sorted(st)}: use rest_start_s, settle_s, "
-                       "rest_end_s, settle_end_s (seconds)") from None
-
-
 # --- emulation: the Pi code path against fake devices, the simulator as the world ------
 
-#: the emulated servos' true pulse map: 500 us at 0 deg, 2500 us at 180 deg
-EMULATED_PULSE_US = (500.0, 2500.0)
 
-
-class EmulatedWorld:
-    """Reads the servo pulses from a fake sysfs tree, drives :class:`SimPhysics` with
-    them, and pushes its true IMU values into a sample source, as emulated time
-    advances (an :class:`~onearm.hardware.fakes.EmulatedClock` listener).
-
-    A channel with no pulse (released) keeps its last target: the sim servo cannot go
-    limp, which is the safe side for a test.
-    """
-
-    def __init__(self, physics, tree, source, channels=(0, 1), accel_bias_mps2=(0, 0, 0)):
-        self.physics, self.tree, self.source = physics, tree, source
-        self.channels = tuple(channels)
-        self.accel_bias = np.asarray(accel_bias_mps2, dtype=float)
-        self.t0_sim = float(physics.data.time)
-        self.t = 0.0
-        self._push(0.0)
-
-    def servo_targets_deg(self) -> np.ndarray:
-        p0, p180 = EMULATED_PULSE_US
-        out = []
-        for ch in self.channels:
-            p = self.tree.pulse_us(ch)
-            out.append((p - p0) / (p180 - p0) * 180.0 if p > 0 else NAN)
-        return np.array(out)
-
-    def _push(self, t: float) -> None:
-        a, g = self.physics.read_imu()
-        self.source.push(t, a + self.accel_bias, g)
-
-    def __call__(self, t_s: float) -> None:
-        ph = self.physics
-        ph.set_targets_deg(self.servo_targets_deg())
-        n = int(math.floor((t_s - self.t) / ph.dt + 1e-9))
-        if n <= 0:
-            return
-
-        def rec(k):
-            self._push(float(ph.data.time) - self.t0_sim)
-
-        ph.advance(n * ph.dt, rec)
-        self.t = float(ph.data.time) - self.t0_sim
-
-    def pose(self) -> tuple[float, float, float]:
-        return self.physics.chassis_pose()
-
-
-def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=None,
-                      bus_faults=None, cls=PiRobot) -> PiRobot:
-    """See :meth:`PiRobot.emulated`. Imports the simulator (``onearm[sim]``)."""
-    from onearm.hardware.fakes import EmulatedClock, FakeMPU6050Bus, FakePWMTree, StreamSource
-    from onearm.sensing.mpu6050_model import MPU6050Config, MPU6050Model
-    from onearm.robots.sim.robot import SimPhysics
-
-    physics = SimPhysics(xml_path)
-    data = _load(config) if config is not None else {}
-    if "servo" not in data:
-        lo, hi = physics.limits_deg[:, 0], physics.limits_deg[:, 1]
-        data = dict(data, servo={
-            name: {"channel": i, "pulse_us_at_0": EMULATED_PULSE_US[0],
-                   "pulse_us_at_180": EMULATED_PULSE_US[1], "min_deg": float(lo[i]),
-                   "max_deg": float(hi[i]), "rest_deg": float(physics.home_deg[i]),
-                   "max_speed_dps": physics.servo_speed_dps}
-            for i, name in enumerate(("shoulder", "elbow"))})
-    cfgs = servo_configs_from(data)
-    imu_cfg = {k: v for k, v in data.get("imu", {}).items() if k != "bus"}
-    rate = float(imu_cfg.get("sample_rate_hz", 200.0))
-    rng = np.random.default_rng(seed)
-    model = MPU6050Model(rng, MPU6050Config(sample_hz=rate))
-    tree = FakePWMTree(pwm_root)
-    source = StreamSource()
-    world = EmulatedWorld(physics, tree, source, [c.channel for c in cfgs],
-                          accel_bias_mps2=model.accel_bias_ms2)
-    addr = imu_cfg.get("address", 0x68)
-    bus = FakeMPU6050Bus(source, address=int(addr, 0) if isinstance(addr, str) else int(addr),
-                         accel_noise_mps2=model.accel_sigma_ms2,
-                         gyro_noise_rads=model.gyro_sigma_rads,
-                         gyro_bias_rads=model.gyro_bias_rads, rng=rng)
-    clock = EmulatedClock()
-    # pins first (what the servos are told), then physics, then the sensor sampling it
-    clock.listeners += [tree.service, world, bus.advance_to]
-    outputs = make_outputs({"backend": "sysfs"}, cfgs, clock, pwm_root=tree.root)
-    servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, cfgs, ("shoulder", "elbow"))]
-    imu = make_imu(bus, imu_cfg, clock)
-    if bus_faults is not None:
-        bus_faults(bus)
-
-    def close_all():
-        for o in outputs:
-            o.close()
-        tree.service(clock.now())  # record the final (released) pulses
-        tree.cleanup()
-
-    robot = cls(servos, imu, clock, gait=make_gait(data), truth=world.pose,
-                on_close=close_all)
-    robot.devices = {"tree": tree, "bus": bus, "world": world, "clock": clock}
-    return robot

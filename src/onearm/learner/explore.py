@@ -1,0 +1,109 @@
+"""Exploration before learning (Latin-hypercube strokes, the best re-tested) and the trust region that returns to the best network after a much worse stroke."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from onearm.learner.network import Network
+from onearm.tasks.base import Task
+
+
+class TrustRegion:
+    """Keeps the network of the best stroke so far. After a stroke worse than it by more
+    than ``margin`` (loss units), the network goes back to it and the optimizer's step is
+    halved; after a new best, the step grows back (x1.5, up to the configured one). Used by
+    physical tasks, whose measured landscape has cliffs (a stroke a few degrees past the
+    best one can push the robot backwards)."""
+
+    def __init__(self, margin: float, min_scale: float = 1 / 16, stall: int = 10):
+        self.margin, self.min_scale, self.stall = float(margin), min_scale, stall
+        self.best_loss = math.inf
+        self.best_params: list[float] | None = None
+        self.last_improvement = 0
+
+    def judge(self, loss: float, net: Network, opt, generation: int) -> bool:
+        """True to update from this stroke as usual; False when the network went back."""
+        if not math.isfinite(loss):
+            return True
+        if loss < self.best_loss:
+            if loss < self.best_loss - self.margin / 5:
+                self.last_improvement = generation
+            self.best_loss, self.best_params = loss, net.get_params().tolist()
+            opt.scale = min(1.0, opt.scale * 1.5)
+            return True
+        if loss > self.best_loss + self.margin and self.best_params is not None:
+            net.set_params(np.asarray(self.best_params))
+            opt.scale = max(self.min_scale, opt.scale / 2)
+            return False
+        return True
+
+    def stalled(self, generation: int) -> bool:
+        """No real improvement for ``stall`` generations: a local optimum."""
+        return generation - self.last_improvement > self.stall
+
+    def restart(self, loss: float, net: Network, generation: int) -> None:
+        self.best_loss, self.best_params = loss, net.get_params().tolist()
+        self.last_improvement = generation
+
+    def get_state(self) -> dict[str, Any]:
+        return {"best_loss": self.best_loss if math.isfinite(self.best_loss) else None,
+                "best_params": self.best_params, "last_improvement": self.last_improvement}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.best_loss = math.inf if state["best_loss"] is None else state["best_loss"]
+        self.best_params = state["best_params"]
+        self.last_improvement = state["last_improvement"]
+
+
+
+def _explore(n: int, k: int, task: Task, trial, rng: np.random.Generator
+             ) -> tuple[np.ndarray | None, float]:
+    """``n`` exploration strokes spread over the servo box (a seeded Latin hypercube: each
+    of the ``k`` servos' ranges cut into ``n`` strata, one stroke in each), then the
+    ``RETEST`` best once more; each a counted trial, shown to the task. Returns the
+    outputs with the lowest mean loss, and that loss."""
+    strata = np.stack([rng.permutation(n) for _ in range(k)], axis=1)
+    ys = EXPLORE_MARGIN + (1 - 2 * EXPLORE_MARGIN) * (strata + rng.uniform(size=(n, k))) / n
+
+    def loss_of(y):
+        outcome = trial(y)
+        task.observe(y, outcome)
+        return task.loss(task.error(outcome))
+
+    losses = [loss_of(y) for y in ys]
+    ranked = [i for i in np.argsort(losses) if math.isfinite(losses[i])][:RETEST]
+    if not ranked:
+        return None, math.inf
+    # some strokes (at a cliff of the landscape) are not repeatable: stroke the best ones
+    # once more and keep the best on average
+    again = {i: 0.5 * (losses[i] + loss_of(ys[i])) for i in ranked}
+    i = min(again, key=lambda j: again[j] if math.isfinite(again[j]) else math.inf)
+    return ys[i], again[i]
+
+
+
+EXPLORE_MARGIN = 0.05  # keep exploration strokes off the sigmoids' flat ends
+
+
+
+RETEST = 2  # best exploration strokes made a second time
+
+
+
+def fit_outputs(net: Network, x: float, y_target: np.ndarray, tol: float = 1e-4,
+                max_steps: int = 200) -> None:
+    """Levenberg-Marquardt steps of the parameters (each output moving at most 0.1) until
+    ``net.forward(x)`` is within ``tol`` of ``y_target`` (network units): the loss of the
+    target-angles task, with no stroke."""
+    from onearm.learner.optim import LevenbergMarquardt, Schedule
+
+    lm = LevenbergMarquardt(Schedule(1.0), damping=1e-3, max_step=0.1)
+    for step in range(1, max_steps + 1):
+        dy = net.forward(x) - np.asarray(y_target)
+        if np.max(np.abs(dy)) < tol:
+            return
+        lm.step(net, x, dy, step)
+

@@ -1,0 +1,120 @@
+"""The Pi robot on emulated devices: fake sysfs PWM and a fake MPU6050 bus driven by the MuJoCo simulator, so the whole Pi code path runs on a laptop. Imports MuJoCo."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from onearm.hardware.servo import Servo, servo_configs_from
+from onearm.robots.base import NAN
+from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
+from onearm.robots.pi.robot import PiRobot
+
+#: the emulated servos' true pulse map: 500 us at 0 deg, 2500 us at 180 deg
+EMULATED_PULSE_US = (500.0, 2500.0)
+
+class EmulatedWorld:
+    """Reads the servo pulses from a fake sysfs tree, drives :class:`SimPhysics` with
+    them, and pushes its true IMU values into a sample source, as emulated time
+    advances (an :class:`~onearm.hardware.fakes.EmulatedClock` listener).
+
+    A channel with no pulse (released) keeps its last target: the sim servo cannot go
+    limp, which is the safe side for a test.
+    """
+
+    def __init__(self, physics, tree, source, channels=(0, 1), accel_bias_mps2=(0, 0, 0)):
+        self.physics, self.tree, self.source = physics, tree, source
+        self.channels = tuple(channels)
+        self.accel_bias = np.asarray(accel_bias_mps2, dtype=float)
+        self.t0_sim = float(physics.data.time)
+        self.t = 0.0
+        self._push(0.0)
+
+    def servo_targets_deg(self) -> np.ndarray:
+        p0, p180 = EMULATED_PULSE_US
+        out = []
+        for ch in self.channels:
+            p = self.tree.pulse_us(ch)
+            out.append((p - p0) / (p180 - p0) * 180.0 if p > 0 else NAN)
+        return np.array(out)
+
+    def _push(self, t: float) -> None:
+        a, g = self.physics.read_imu()
+        self.source.push(t, a + self.accel_bias, g)
+
+    def __call__(self, t_s: float) -> None:
+        ph = self.physics
+        ph.set_targets_deg(self.servo_targets_deg())
+        n = int(math.floor((t_s - self.t) / ph.dt + 1e-9))
+        if n <= 0:
+            return
+
+        def rec(k):
+            self._push(float(ph.data.time) - self.t0_sim)
+
+        ph.advance(n * ph.dt, rec)
+        self.t = float(ph.data.time) - self.t0_sim
+
+    def pose(self) -> tuple[float, float, float]:
+        return self.physics.chassis_pose()
+
+
+
+def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=None,
+                      bus_faults=None, cls=PiRobot) -> PiRobot:
+    """See :meth:`PiRobot.emulated`. Imports the simulator (``onearm[sim]``)."""
+    from onearm.hardware.fakes import (
+        EmulatedClock,
+        FakeMPU6050Bus,
+        FakePWMTree,
+        StreamSource,
+    )
+    from onearm.robots.sim.physics import SimPhysics
+    from onearm.sensing.mpu6050_model import MPU6050Model
+    from onearm.sensing.mpu6050_spec import MPU6050Config
+
+    physics = SimPhysics(xml_path)
+    data = _load(config) if config is not None else {}
+    if "servo" not in data:
+        lo, hi = physics.limits_deg[:, 0], physics.limits_deg[:, 1]
+        data = dict(data, servo={
+            name: {"channel": i, "pulse_us_at_0": EMULATED_PULSE_US[0],
+                   "pulse_us_at_180": EMULATED_PULSE_US[1], "min_deg": float(lo[i]),
+                   "max_deg": float(hi[i]), "rest_deg": float(physics.home_deg[i]),
+                   "max_speed_dps": physics.servo_speed_dps}
+            for i, name in enumerate(("shoulder", "elbow"))})
+    cfgs = servo_configs_from(data)
+    imu_cfg = {k: v for k, v in data.get("imu", {}).items() if k != "bus"}
+    rate = float(imu_cfg.get("sample_rate_hz", 200.0))
+    rng = np.random.default_rng(seed)
+    model = MPU6050Model(rng, MPU6050Config(sample_hz=rate))
+    tree = FakePWMTree(pwm_root)
+    source = StreamSource()
+    world = EmulatedWorld(physics, tree, source, [c.channel for c in cfgs],
+                          accel_bias_mps2=model.accel_bias_ms2)
+    addr = imu_cfg.get("address", 0x68)
+    bus = FakeMPU6050Bus(source, address=int(addr, 0) if isinstance(addr, str) else int(addr),
+                         accel_noise_mps2=model.accel_sigma_ms2,
+                         gyro_noise_rads=model.gyro_sigma_rads,
+                         gyro_bias_rads=model.gyro_bias_rads, rng=rng)
+    clock = EmulatedClock()
+    # pins first (what the servos are told), then physics, then the sensor sampling it
+    clock.listeners += [tree.service, world, bus.advance_to]
+    outputs = make_outputs({"backend": "sysfs"}, cfgs, clock, pwm_root=tree.root)
+    servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, cfgs, ("shoulder", "elbow"))]
+    imu = make_imu(bus, imu_cfg, clock)
+    if bus_faults is not None:
+        bus_faults(bus)
+
+    def close_all():
+        for o in outputs:
+            o.close()
+        tree.service(clock.now())  # record the final (released) pulses
+        tree.cleanup()
+
+    robot = cls(servos, imu, clock, gait=make_gait(data), truth=world.pose,
+                on_close=close_all)
+    robot.devices = {"tree": tree, "bus": bus, "world": world, "clock": clock}
+    return robot
+
