@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/crawl_learning.py --seeds 20 --budget 150 --jobs 2
 
-The target is the best stroke of an exhaustive grid (``robots.sim.grid_search``, 5 degree
+The target is the best stroke of an exhaustive grid (``bench/sim_analysis.grid_search``, 5 degree
 steps, true displacement, |true heading change| <= ``--heading-tol``), cached as JSON
 under /tmp. Threshold = 0.9 x its true dx. Every learner, for every seed, gets a fresh
 ``SimRobot`` (sensor noise seeded ``[seed, 1]``, as ``onearm train`` does) that is never
@@ -69,7 +69,7 @@ def grid_best(heading_tol: float, step: float = 5.0) -> dict:
             / f"onearm_grid_step{step:g}_heading{heading_tol:g}_{_sim_key()}.json")
     if path.exists():
         return json.loads(path.read_text())
-    from onearm.robots.sim.robot import grid_search
+    from sim_analysis import grid_search
 
     t0 = time.perf_counter()
     rows = grid_search(step_deg=step, max_abs_dheading_deg=heading_tol)

@@ -36,9 +36,9 @@ def timed(store: dict, key: str, fn):
 def one_run(strokes: int, seed: int) -> dict[str, float]:
     import onearm.robots.pi.robot as pi_mod
     from onearm.hardware.pwm import SysfsPWM
-    from onearm.robots.pi.robot import PiRobot
+    from onearm.robots.pi.emulated import emulated_pi_robot
 
-    robot = PiRobot.emulated(seed)
+    robot = emulated_pi_robot(seed)
     acc: dict[str, float] = {}
     bus, clock, world = (robot.devices[k] for k in ("bus", "clock", "world"))
     orig_set = SysfsPWM.set_pulse_us

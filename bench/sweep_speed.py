@@ -54,7 +54,8 @@ def vectorized() -> tuple[float, int]:
 
 
 def full_study() -> tuple[float, int]:
-    from onearm.studies.sweep import make_grid, sweep
+    from onearm.studies.grid import make_grid
+    from onearm.studies.run import sweep
 
     grid = make_grid({"hidden": "1:40", "lr": "0.1:1.0:10", "tolerance": [0.1, 0.5, 1, 2, 5],
                       "seeds": 100})

@@ -19,7 +19,7 @@ COLUMNS = ["generation", "servo1_deg", "servo2_deg", "error_dx_cm", "error_headi
 
 @pytest.fixture(autouse=True)
 def animate_command(monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("onearm.reports.animate",))
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("onearm.cli.animate",))
 
 
 def run(capsys, *argv):

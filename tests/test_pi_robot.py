@@ -15,6 +15,14 @@ from onearm.hardware.servo import load_servo_configs
 from onearm.robots.base import Robot
 from onearm.robots.pi.robot import PiRobot, Terminated
 
+
+def emulated_pi_robot(*args, **kwargs):
+    from onearm.robots.pi.emulated import (
+        emulated_pi_robot as make,  # needs the simulator
+    )
+
+    return make(*args, **kwargs)
+
 EXAMPLE = Path(__file__).parents[1] / "examples" / "pi.toml"
 REST_DEG = [c.rest_deg for c in load_servo_configs(EXAMPLE)]
 REST_US = tuple(500 + 2000 * a / 180 for a in REST_DEG)
@@ -158,7 +166,7 @@ def test_example_rest_pose_is_the_simulators_home():
 def test_emulated_stroke_matches_the_simulator():
     from onearm.robots.sim.robot import SimRobot
 
-    robot = PiRobot.emulated(seed=0)
+    robot = emulated_pi_robot(seed=0)
     sim = SimRobot(seed=0, trace=False)
     for cmd in ([60, 120], [30, 150]):
         a, b = robot.perform(cmd), sim.perform(cmd)
@@ -170,7 +178,7 @@ def test_emulated_stroke_matches_the_simulator():
 
 
 def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
-    robot = PiRobot.emulated(seed=1, pwm_root=tmp_path)
+    robot = emulated_pi_robot(seed=1, pwm_root=tmp_path)
     tree, bus, clock = (robot.devices[k] for k in ("tree", "bus", "clock"))
     robot.perform([60, 120])
     n0 = bus.samples_taken
@@ -184,7 +192,7 @@ def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
 def test_emulated_stroke_ends_still_by_the_simulators_rule():
     from onearm.sensing.still import StillRule
 
-    robot = PiRobot.emulated(seed=0)
+    robot = emulated_pi_robot(seed=0)
     rule = robot.still_rule()  # the shared rule, thresholds from the MPU6050 noise model
     assert isinstance(rule, StillRule) and rule.window_s == robot.gait.rest_end_s
     out = robot.perform([170, 180])  # rolls back after the stroke; used to end rolling
@@ -193,7 +201,7 @@ def test_emulated_stroke_ends_still_by_the_simulators_rule():
     assert out.trace["phase"].count("settle") > 15  # held past the 0.2 s minimum settle
     assert abs(out.dx_cm - out.true_dx_cm) < 1.0
     robot.close()
-    short = PiRobot.emulated(seed=0, config={"stroke": {"max_settle_s": 0.2}})
+    short = emulated_pi_robot(seed=0, config={"stroke": {"max_settle_s": 0.2}})
     out = short.perform([170, 180])  # not still when the settle must end: unmeasurable
     assert np.isnan(out.dx_cm) and np.isnan(out.dy_cm) and np.isnan(out.dheading_deg)
     assert np.isfinite(out.true_dx_cm)
@@ -212,7 +220,7 @@ def test_fault_during_training_stops_safely_and_the_run_resumes(tmp_path):
     cfg = RunConfig.from_dict(dict(robot="pi", emulate=True, task="crawl", seed=2,
                                    tolerance=1e-9, max_generations=6, explore_strokes=2))
     strokes = {"n": 0}
-    robot = PiRobot.emulated(seed=2, pwm_root=tmp_path / "pwm")
+    robot = emulated_pi_robot(seed=2, pwm_root=tmp_path / "pwm")
     tree, bus = robot.devices["tree"], robot.devices["bus"]
     perform = robot.perform
 

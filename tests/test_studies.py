@@ -8,7 +8,7 @@ from onearm.cli.main import main
 
 @pytest.fixture(autouse=True)
 def sweep_commands(monkeypatch):
-    monkeypatch.setattr(onearm.cli.main, "COMMAND_MODULES", ("onearm.studies.sweep",))
+    monkeypatch.setattr(onearm.cli.main, "COMMAND_MODULES", ("onearm.cli.sweep",))
 
 
 def test_report_from_a_results_table(tmp_path, capsys):

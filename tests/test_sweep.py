@@ -11,7 +11,8 @@ import pytest
 
 import onearm.cli.main
 from onearm.cli.main import main
-from onearm.studies.sweep import make_grid, parse_axis, parse_seeds, read_results
+from onearm.studies.grid import make_grid, parse_axis, parse_seeds
+from onearm.studies.store import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["--hidden", "1:3", "--lr", "0.3,0.9", "--tolerance", "1,5", "--seeds", "3",
@@ -23,7 +24,7 @@ SAME = ["run", "status", "generations", "error1", "error2", "angle1_deg", "angle
 
 @pytest.fixture(autouse=True)
 def sweep_commands(monkeypatch):
-    monkeypatch.setattr(onearm.cli.main, "COMMAND_MODULES", ("onearm.studies.sweep",))
+    monkeypatch.setattr(onearm.cli.main, "COMMAND_MODULES", ("onearm.cli.sweep",))
 
 
 def run(capsys, *argv):
@@ -136,7 +137,7 @@ def test_kill_9_keeps_finished_chunks_and_rerun_does_only_the_rest(tmp_path, cap
     argv = ["sweep", "--hidden", "1,2", "--lr", "0.2,0.3", "--tolerance", "0.5", "--seeds",
             "4", "--max-generations", "300", "--engine", "serial", "--serial-chunk", "1",
             "--workers", "1", "--out", str(out)]
-    code = ("import sys, onearm.cli.main as c; c.COMMAND_MODULES = ('onearm.studies.sweep',); "
+    code = ("import sys, onearm.cli.main as c; c.COMMAND_MODULES = ('onearm.cli.sweep',); "
             "sys.exit(c.main(sys.argv[1:]))")
     proc = subprocess.Popen([sys.executable, "-c", code, *argv], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -16,6 +16,7 @@ from typing import Any
 
 from onearm.errors import BadInput
 from onearm.learner.angles import PRESETS
+from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
 ROBOTS = ("kinematic", "sim", "pi")
 TASKS = ("target", "crawl", "turn")
@@ -181,7 +182,6 @@ class RunConfig:
         for v in self.target:
             _number("target", v, "--target 90 120")
         self.target = [float(v) for v in self.target]
-        from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
         _choice("optimizer", self.optimizer, tuple(OPTIMIZERS))
         _choice("schedule", self.schedule, tuple(SCHEDULES))

@@ -6,6 +6,8 @@ The CLI turns every :class:`OnearmError` into one line on stderr and an exit cod
 
 from __future__ import annotations
 
+import importlib
+
 
 class OnearmError(Exception):
     """Root of every error onearm raises on purpose."""
@@ -40,7 +42,6 @@ class MissingExtra(OnearmError):
 
 def require(module: str, extra: str):
     """Import ``module`` or raise :class:`MissingExtra` naming ``pip install 'onearm[extra]'``."""
-    import importlib
 
     try:
         return importlib.import_module(module)

@@ -6,10 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 from onearm.config import RunConfig
-from onearm.errors import BadInput
+from onearm.errors import BadInput, require
 from onearm.learner.angles import AngleMap
 from onearm.robots.base import Robot
+from onearm.robots.kinematic import KinematicRobot
+from onearm.robots.pi.robot import PiRobot
 from onearm.tasks.base import Task
+from onearm.tasks.physical import Crawl, Turn
 from onearm.tasks.target import TargetAngles
 
 #: Offset of the robot's own generator (sensor noise) from the run's seed, so that the
@@ -19,21 +22,22 @@ ROBOT_STREAM = 1
 
 def make_robot(config: RunConfig) -> Robot:
     if config.robot == "kinematic":
-        from onearm.robots.kinematic import KinematicRobot
 
         return KinematicRobot()
     if config.robot == "sim":
-        from onearm.errors import require
 
         require("mujoco", "sim")
         from onearm.robots.sim.robot import SimRobot
 
         return SimRobot(rng=np.random.default_rng([config.seed, ROBOT_STREAM]))
     if config.robot == "pi":
-        from onearm.robots.pi.robot import PiRobot
 
         if config.emulate:
-            return PiRobot.emulated(seed=config.seed, config=config.robot_config)
+            from onearm.robots.pi.emulated import (
+                emulated_pi_robot,  # imports the simulator
+            )
+
+            return emulated_pi_robot(seed=config.seed, config=config.robot_config)
         if not config.robot_config:
             raise BadInput("--robot pi needs --robot-config FILE.toml (servo calibration and "
                            "wiring; start from examples/pi.toml), or --emulate")
@@ -51,7 +55,6 @@ def make_angle_map(config: RunConfig, robot: Robot) -> AngleMap:
 def make_task(config: RunConfig, amap: AngleMap, robot: Robot) -> Task:
     if config.task == "target":
         return TargetAngles(config.target, config.tolerance, amap)
-    from onearm.tasks.physical import Crawl, Turn
 
     if config.robot == "kinematic":
         raise BadInput(f"task {config.task!r} needs a robot that moves: use --robot sim "

@@ -16,12 +16,20 @@ each on the disk before the next stroke), ``result.json``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+
+from onearm.config import load_json_config
+from onearm.errors import BadInput
+from onearm.factory import make_angle_map
+from onearm.learner.network import load_network
+from onearm.learner.runlog import append_csv_row, atomic_write, fmt
+from onearm.reports.records import load_run
 
 COLUMNS = ["stroke", "kind", "servo1_deg", "servo2_deg", "dx_cm", "dy_cm", "dheading_deg",
            "x_cm", "y_cm", "heading_deg", "distance_cm", "true_x_cm", "true_y_cm",
@@ -43,11 +51,6 @@ class LearnedStroke:
 def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
     """The stroke of a converged ``task`` run on ``robot``: the trained network's output
     at the run's input, denormalized as the run did, and what was measured for it."""
-    from onearm.config import load_json_config
-    from onearm.errors import BadInput
-    from onearm.factory import make_angle_map
-    from onearm.learner.network import load_network
-    from onearm.reports.run_report import load_run
 
     run_dir = Path(run_dir)
     _, rows, result = load_run(run_dir)
@@ -90,7 +93,6 @@ class Pose:
 
 def _chain(stroke: LearnedStroke, n: int):
     """Poses (x, y, heading_rad) after 0..n repetitions of ``stroke`` from the origin."""
-    import numpy as np
 
     out = np.zeros((n + 1, 3))
     for i in range(1, n + 1):
@@ -107,7 +109,6 @@ def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
     whose predicted end is within the tolerance, else the plan ending closest to the goal;
     with its predicted final distance. Predictions use the motion each learned stroke was
     measured to make."""
-    import numpy as np
 
     goal = np.asarray(goal, dtype=float)
     n_max = max_strokes
@@ -140,14 +141,12 @@ def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
 
 
 def _compose(a, b):
-    import numpy as np
 
     c, s = math.cos(a[2]), math.sin(a[2])
     return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
 
 
 def _rotate(h: float, xy):
-    import numpy as np
 
     c, s = math.cos(h), math.sin(h)
     return xy @ np.array([[c, s], [-s, c]])
@@ -183,8 +182,6 @@ def choose(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
 def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedStroke | None,
           out: Path, max_strokes: int, settings: dict[str, Any]) -> dict[str, Any]:
     """Stroke until the goal is reached or cannot be; every stroke recorded in ``out``."""
-    from onearm.errors import BadInput
-    from onearm.learner.runlog import append_csv_row, atomic_write, fmt
 
     if out.exists() and any(out.iterdir()):
         raise BadInput(f"output directory {str(out)!r} is not empty: give a new --out")
@@ -219,50 +216,3 @@ def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedS
     return result
 
 
-# -- CLI ----------------------------------------------------------------------------------
-def add_commands(sub) -> dict:
-    p = sub.add_parser("reach", help="reach a point with the learned crawl and turn strokes",
-                       description="Reach a goal (x forward, y left, cm, from where the robot "
-                       "stands) by repeating the stroke of a trained crawl run and, to steer, "
-                       "of a trained turn run, closed loop on the IMU's estimates.")
-    p.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), required=True,
-                   help="goal in cm: x forward, y to the left")
-    p.add_argument("--crawl", metavar="DIR", required=True, help="a converged crawl run")
-    p.add_argument("--turn", metavar="DIR", help="a converged turn run (to steer)")
-    p.add_argument("--tolerance", type=float, default=3.0, help="cm (default 3)")
-    p.add_argument("--max-strokes", type=int, default=200)
-    p.add_argument("--robot", choices=["sim", "pi"], default="sim")
-    p.add_argument("--emulate", action="store_true", help="pi: emulated devices")
-    p.add_argument("--robot-config", help="pi: the robot TOML")
-    p.add_argument("--seed", type=int, default=0, help="sensor noise of sim/emulation")
-    p.add_argument("--out", metavar="DIR", required=True, help="new directory for the records")
-    return {"reach": _cmd}
-
-
-def _cmd(args: argparse.Namespace) -> int:
-    from onearm.config import RunConfig
-    from onearm.errors import BadInput
-    from onearm.factory import make_robot
-
-    if not all(math.isfinite(v) for v in args.goal):
-        raise BadInput(f"goal {args.goal} is invalid: give two finite numbers in cm")
-    if not (math.isfinite(args.tolerance) and args.tolerance > 0):
-        raise BadInput(f"tolerance {args.tolerance!r} is invalid: give a number of cm > 0")
-    if args.max_strokes < 1:
-        raise BadInput(f"max-strokes {args.max_strokes} is invalid: give a whole number >= 1")
-    robot = make_robot(RunConfig(robot=args.robot, seed=args.seed, emulate=args.emulate,
-                                 robot_config=args.robot_config, task="crawl"))
-    try:
-        crawl = learned_stroke(args.crawl, "crawl", robot)
-        turn = learned_stroke(args.turn, "turn", robot) if args.turn else None
-        settings = {"robot": args.robot, "seed": args.seed, "crawl_run": args.crawl,
-                    "turn_run": args.turn}
-        r = reach(robot, tuple(args.goal), args.tolerance, crawl, turn, Path(args.out),
-                  args.max_strokes, settings)
-    finally:
-        robot.close()
-    true = "" if r["true_distance_cm"] is None else f", truly {r['true_distance_cm']:.1f} cm"
-    print(f"{r['status'].replace('_', ' ')} after {r['strokes']} strokes: {r['why']} "
-          f"(estimated {r['estimated_distance_cm']:.1f} cm from the goal{true}); records in "
-          f"{args.out}")
-    return 0 if r["status"] == "reached" else 3

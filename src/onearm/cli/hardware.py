@@ -5,6 +5,17 @@ from __future__ import annotations
 import argparse
 from typing import Callable
 
+from onearm.config import load_toml
+from onearm.errors import BadInput
+from onearm.hardware.calibration import (
+    calibrate_imu,
+    save_imu_bias,
+    sweep_servo,
+    test_stroke,
+)
+from onearm.hardware.check import check_hardware
+from onearm.robots.pi.robot import PiRobot
+
 
 def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
     p = sub.add_parser("check", help="check the Pi's I2C, PWM overlay and MPU6050",
@@ -29,8 +40,6 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
 def _imu_address(path: str | None) -> tuple[int, int]:
     if not path:
         return 1, 0x68
-    from onearm.config import load_toml
-    from onearm.errors import BadInput
 
     imu = load_toml(path).get("imu", {})
     try:
@@ -43,7 +52,6 @@ def _imu_address(path: str | None) -> tuple[int, int]:
 
 
 def _check(args) -> int:
-    from onearm.hardware.check import check_hardware
 
     bus, address = _imu_address(args.robot_config)
     findings = check_hardware(i2c_bus=bus, i2c_dev=f"/dev/i2c-{bus}", address=address)
@@ -56,20 +64,16 @@ def _check(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from onearm.errors import BadInput
-    from onearm.hardware.calibration import (
-        calibrate_imu,
-        save_imu_bias,
-        sweep_servo,
-        test_stroke,
-    )
-    from onearm.robots.pi.robot import PiRobot
 
     if not args.emulate and not args.robot_config:
         raise BadInput("calibrate needs --robot-config FILE.toml (start from "
                        "examples/pi.toml), or --emulate")
-    robot = (PiRobot.emulated(config=args.robot_config) if args.emulate
-             else PiRobot.from_config(args.robot_config))
+    if args.emulate:
+        from onearm.robots.pi.emulated import emulated_pi_robot  # imports the simulator
+
+        robot = emulated_pi_robot(config=args.robot_config)
+    else:
+        robot = PiRobot.from_config(args.robot_config)
     ask = (lambda prompt: print(prompt + "y") or "y") if args.yes else input
     with robot:
         bad = []

@@ -14,7 +14,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from onearm import __version__
+from onearm.config import RunConfig, load_toml
 from onearm.errors import BadInput, OnearmError
+from onearm.learner.loop import train
+from onearm.reports.run_report import report
 
 
 class _Parser(argparse.ArgumentParser):
@@ -100,7 +104,6 @@ def _add_report(sub) -> None:
 def parser() -> argparse.ArgumentParser:
     p = _Parser(prog="onearm", description="A one-armed robot that teaches itself to crawl.")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
-    from onearm import __version__
 
     p.add_argument("--version", action="version", version=f"onearm {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -114,8 +117,8 @@ def parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_commands(subparsers) -> {name: handler}``,
 #: where ``handler(args) -> exit code``. They must import nothing heavy at module level.
-COMMAND_MODULES: tuple[str, ...] = ("onearm.cli.hardware", "onearm.studies.sweep", "onearm.reports.animate",
-                                     "onearm.reach")
+COMMAND_MODULES: tuple[str, ...] = ("onearm.cli.hardware", "onearm.cli.sweep", "onearm.cli.animate",
+                                     "onearm.cli.reach")
 
 
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
@@ -126,7 +129,6 @@ TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
 
 
 def _config_from_args(args) -> Any:
-    from onearm.config import RunConfig, load_toml
 
     settings: dict[str, Any] = {}
     if args.config:
@@ -173,7 +175,6 @@ class _Bar:
 
 
 def _cmd_train(args) -> int:
-    from onearm.learner.loop import train
 
     if args.resume:
         if args.config or any(getattr(args, n) is not None for n in TRAIN_FIELDS) or args.out:
@@ -214,7 +215,6 @@ def _print_result(result) -> int:
 
 
 def _cmd_report(args) -> int:
-    from onearm.reports.run_report import report
 
     print(report(args.run_dir, plots=not args.no_plots), end="")
     return 0

@@ -17,6 +17,7 @@ import numpy as np
 
 from onearm.hardware.mpu6050 import MPU6050, Bias
 from onearm.hardware.servo import Servo
+from onearm.learner.runlog import atomic_write
 
 Ask = Callable[[str], str]
 
@@ -67,7 +68,6 @@ def save_imu_bias(config_path: str | Path, bias: Bias) -> None:
         body = [ln for ln in lines[start + 1:end]
                 if not re.match(r"\s*gyro_bias_rads\s*=", ln)]
         lines = lines[:start + 1] + [value] + body + lines[end:]
-    from onearm.learner.runlog import atomic_write
 
     atomic_write(path, "\n".join(lines) + "\n")
 

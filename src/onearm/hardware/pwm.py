@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Callable, Protocol, runtime_checkable
 
-from onearm.errors import BadInput, HardwareError
+from onearm.errors import BadInput, HardwareError, require
 
 PERIOD_NS = 20_000_000  #: servo frame, ns (50 Hz)
 
@@ -284,7 +284,6 @@ class GpiozeroPWM(_Closing):
     """
 
     def __init__(self, pin: int, pin_factory=None, period_ns: int = PERIOD_NS):
-        from onearm.errors import require
 
         gpiozero = require("gpiozero", "pi")
         self.period_ns = _check_int(period_ns, "PWM period", 1_000_000, 100_000_000,

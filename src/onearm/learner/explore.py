@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from onearm.learner.network import Network
+from onearm.learner.optim import LevenbergMarquardt, Schedule
 from onearm.tasks.base import Task
 
 
@@ -98,7 +99,6 @@ def fit_outputs(net: Network, x: float, y_target: np.ndarray, tol: float = 1e-4,
     """Levenberg-Marquardt steps of the parameters (each output moving at most 0.1) until
     ``net.forward(x)`` is within ``tol`` of ``y_target`` (network units): the loss of the
     target-angles task, with no stroke."""
-    from onearm.learner.optim import LevenbergMarquardt, Schedule
 
     lm = LevenbergMarquardt(Schedule(1.0), damping=1e-3, max_step=0.1)
     for step in range(1, max_steps + 1):

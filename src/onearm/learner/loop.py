@@ -23,6 +23,7 @@ import numpy as np
 from onearm import __version__
 from onearm.config import RunConfig
 from onearm.errors import BadInput
+from onearm.factory import make_angle_map, make_robot, make_task
 from onearm.learner.angles import AngleMap
 from onearm.learner.explore import (
     TrustRegion,
@@ -71,7 +72,6 @@ def columns_for(task: Task) -> list[str]:
 
 def build(config: RunConfig) -> tuple[AngleMap, Robot, Task]:
     """The angle map, robot and task a config asks for."""
-    from onearm.factory import make_angle_map, make_robot, make_task
 
     robot = make_robot(config)
     try:

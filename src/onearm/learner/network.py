@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -158,7 +159,6 @@ class Network:
 
 def load_network(path) -> Network:
     """Read and validate a network.json; errors name the file and what is wrong."""
-    from pathlib import Path
 
     p = Path(path)
     try:

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from onearm import __version__
-from onearm.config import RunConfig
+from onearm.config import RunConfig, load_json_config
 from onearm.errors import BadInput
 
 CONFIG = "config.json"
@@ -170,7 +170,6 @@ class RunLog:
     @classmethod
     def resume(cls, folder: str | Path) -> tuple["RunLog | None", Resumed]:
         """Reopen a run. Returns (None, info) if it had already ended."""
-        from onearm.config import load_json_config
 
         folder = Path(folder)
         if not folder.is_dir():

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import subprocess
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -28,7 +29,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from onearm.errors import BadInput, require
+from onearm.learner.runlog import atomic_path
+from onearm.reports.records import load_run
 
 MAX_FRAMES = 600
 FPS = 25
@@ -74,7 +79,6 @@ class Stroke:
 
     def key_sample(self) -> int:
         """The commanded pose: the last sample of the sweep (else the farthest reach)."""
-        import numpy as np
         sweep = [i for i, p in enumerate(self.phase) if p == "sweep"]
         if sweep:
             return sweep[-1]
@@ -94,7 +98,6 @@ class Run:
 
 def load(run_dir: str | Path) -> Run:
     """A run's traced strokes and CSV rows; BadInput if it is not a run or has no traces."""
-    from onearm.reports.run_report import load_run
 
     folder = Path(run_dir)
     meta, rows, _ = load_run(folder)
@@ -135,7 +138,6 @@ def load(run_dir: str | Path) -> Run:
 
 
 def _stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geometry) -> Stroke:
-    import numpy as np
     t = np.asarray(tr["time_s"], dtype=float)
     n = len(t)
     servo = np.column_stack([np.asarray(tr["shoulder_deg"], dtype=float),
@@ -159,7 +161,6 @@ def _stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geometry
 
 def _arm_geometry() -> dict[str, np.ndarray]:
     """Chassis height, shoulder, elbow and tip offsets (m) read from assets/onearm.xml."""
-    import numpy as np
     root = ET.parse(str(resources.files("onearm") / "assets" / "onearm.xml")).getroot()
 
     def pos(tag: str, name: str) -> np.ndarray:
@@ -173,7 +174,6 @@ def _arm_geometry() -> dict[str, np.ndarray]:
 def _arm_points(servo_deg: np.ndarray, geo) -> tuple[np.ndarray, ...]:
     """Forward kinematics of the arm for a chassis at rest at the origin (servo = joint +
     90 deg; a positive joint angle turns the link down, about the y axis)."""
-    import numpy as np
     z0 = float(geo["chassis"][2])
     q1 = np.deg2rad(servo_deg[:, 0] - 90.0)
     q2 = q1 + np.deg2rad(servo_deg[:, 1] - 90.0)
@@ -275,7 +275,6 @@ def caption(run: Run, s: Stroke) -> str:
 
 def _rot(points, yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
     """Chassis-frame points (x, y, z) to world offsets: pitch about y, then yaw about z."""
-    import numpy as np
     p, y = math.radians(pitch_deg), math.radians(yaw_deg)
     ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
     rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
@@ -283,14 +282,12 @@ def _rot(points, yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
 
 
 def _side_xz(shape_xz, s: Stroke, i: int) -> np.ndarray:
-    import numpy as np
     pts = np.array([(x, 0.0, z) for x, z in shape_xz])
     w = _rot(pts, s.yaw_deg[i], s.pitch_deg[i]) + s.chassis[i]
     return w[:, [0, 2]]
 
 
 def _circle_xz(center_xz, r: float, s: Stroke, i: int) -> np.ndarray:
-    import numpy as np
     a = np.linspace(0, 2 * np.pi, 25)
     cx, cz = center_xz
     return _side_xz([(cx + r * math.cos(t), cz + r * math.sin(t)) for t in a], s, i)
@@ -320,7 +317,6 @@ class Scene:
         self._background = None
 
     def _side_artists(self) -> None:
-        import numpy as np
         ax = self.side
         ax.set_aspect("equal")
         ax.set_ylim(-0.01, 0.20)
@@ -345,7 +341,6 @@ class Scene:
         self.tip, = ax.plot([], [], "o", ms=7, mfc="white", mec="0.1", mew=1.2)
 
     def _top_artists(self, path_strokes: list[Stroke]) -> None:
-        import numpy as np
         ax = self.top
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("x (m)", fontsize=8)
@@ -374,7 +369,6 @@ class Scene:
         self.top_tip, = ax.plot([], [], "o", ms=5, mfc="white", mec="0.1")
 
     def update(self, j: int, i: int) -> None:
-        import numpy as np
         s = self.strokes[j]
         self.title.set_text(caption(self.run, s))
         ph = s.phase[i] if i < len(s.phase) else "?"
@@ -401,7 +395,6 @@ class Scene:
 
     def rgba(self) -> np.ndarray:
         """The frame's pixels: the static axes drawn once, the moving artists blitted."""
-        import numpy as np
         canvas = self.fig.canvas
         if self._background is None:
             canvas.draw()
@@ -464,7 +457,6 @@ def animate(run_dir: str | Path, out: str | Path | None = None, generations: str
             raise BadInput(f"--out {str(path)!r}: MP4 needs ffmpeg (on the PATH, or pip install "
                            "imageio-ffmpeg); or write a .gif")
     scene = Scene(run, strokes, run.strokes, size, dpi)
-    from onearm.learner.runlog import atomic_path
 
     try:
         with atomic_path(path, suffix=path.suffix) as tmp:
@@ -496,7 +488,6 @@ def _write_gif(scene: Scene, frames, tmp: Path, fps: float) -> None:
 
 def _palette(rgb: np.ndarray):
     """A 64-colour palette from the first frame and every colour the scene draws with."""
-    import numpy as np
     from matplotlib.colors import to_rgb
     from PIL import Image
 
@@ -512,7 +503,6 @@ def _palette(rgb: np.ndarray):
 
 def _write_mp4(scene: Scene, frames, tmp: Path, fps: float, ffmpeg: str) -> None:
     """Pipe the blitted RGBA frames to ffmpeg (H.264, yuv420p, padded to even sizes)."""
-    import subprocess
 
     h, w = scene.rgba().shape[:2]
     cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgba",
@@ -561,7 +551,6 @@ def stills(run_dir: str | Path, generations: str | None = None, out: str | Path 
     fig.suptitle(f"onearm {run.task} on the {run.robot} robot — {run.folder.name}",
                  fontsize=10)
     fig.tight_layout()
-    from onearm.learner.runlog import atomic_path
 
     try:
         with atomic_path(path, suffix=".png") as tmp:
@@ -572,7 +561,6 @@ def stills(run_dir: str | Path, generations: str | None = None, out: str | Path 
 
 
 def _still(ax, run: Run, s: Stroke) -> None:
-    import numpy as np
     k = s.key_sample()
     ax.set_aspect("equal")
     ax.axhline(0.0, color="0.35", lw=1.2)
@@ -599,43 +587,3 @@ def _still(ax, run: Run, s: Stroke) -> None:
     ax.set_title(f"{head}\n{rest}", fontsize=8)
 
 
-# -- the command -----------------------------------------------------------------------
-def add_commands(sub) -> dict[str, Any]:
-    """Register ``onearm animate``; returns {name: handler}."""
-    p = sub.add_parser(
-        "animate", help="replay the robot's motion from a run's records (GIF/MP4, stills)",
-        description="Replay the robot's strokes from the run's records (networks.jsonl "
-        "traces; generations.csv for the captions), nothing re-simulated: a side view and a "
-        "top view per frame. Writes DIR/report/crawl.gif, or with --frames a PNG grid "
-        "DIR/report/frames.png of the chosen generations (the paper shows 1, 20 and 56). "
-        "Needs a run made with --robot sim or pi.")
-    p.add_argument("run_dir", metavar="DIR", help="run directory")
-    p.add_argument("--out", metavar="FILE",
-                   help="output file: .gif or .mp4 (animation), .png (with --frames)")
-    p.add_argument("--generations", metavar="LIST",
-                   help="generations to animate: all (default), 1,20,56 or 1-10")
-    p.add_argument("--frames", metavar="LIST", nargs="?", const="",
-                   help="write still frames instead, one per generation: 1,20,56 "
-                   "(alone: first, middle and last)")
-    p.add_argument("--fps", type=float, default=FPS,
-                   help=f"frames per second of the animation (default {FPS})")
-    p.add_argument("--max-frames", type=int, default=MAX_FRAMES,
-                   help=f"subsample the trace to at most this many frames (default {MAX_FRAMES})")
-    p.add_argument("--probes", action="store_true",
-                   help="also show the exploration and probe strokes (every stroke the robot made)")
-    return {"animate": _cmd_animate}
-
-
-def _cmd_animate(args) -> int:
-    if args.frames is not None:
-        if args.generations is not None:
-            raise BadInput("give the generations of the stills with --frames LIST, not "
-                           "--generations")
-        w = stills(args.run_dir, args.frames or None, args.out, args.probes)
-        print(f"{w.frames} still frame(s) written to {w.path} in {w.seconds:.1f} s")
-        return 0
-    w = animate(args.run_dir, args.out, args.generations, args.fps, args.probes,
-                args.max_frames)
-    print(f"{w.frames} frames written to {w.path} ({w.path.stat().st_size / 1e6:.2f} MB) "
-          f"in {w.seconds:.1f} s")
-    return 0

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from onearm.errors import require
-from onearm.reports.run_report import floats
+from onearm.learner.runlog import atomic_path
+from onearm.reports.records import floats
 
 
 def _plt():
@@ -85,7 +86,6 @@ def _tolerances(cfg: dict, err_cols: list[str]) -> dict[str, float]:
 
 
 def _save(fig, path: Path) -> Path:
-    from onearm.learner.runlog import atomic_path
 
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110, bbox_inches="tight")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
-from onearm.errors import BadInput
-from onearm.learner.runlog import CONFIG, RESULT, read_rows
+from onearm.learner.runlog import atomic_write
+from onearm.reports.figures import write_figures
+from onearm.reports.records import load_run
 
 #: The generations Tables 3 and 4 of the paper show (plus the last one).
 PAPER_ROWS = (1, 2, 3, 4, 5, 10, 15, 20, 30, 50, 75, 100)
@@ -21,27 +20,6 @@ _TITLES = {"servo1_deg": "Servo 1 (°)", "servo2_deg": "Servo 2 (°)",
 
 #: Columns of physical tasks shown beside the errors: what the IMU measured, the truth.
 _MOTION = ("dx_cm", "true_dx_cm", "dheading_deg", "true_dheading_deg", "trials")
-
-
-def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | None]:
-    """(config.json contents, generations.csv rows, result.json or None)."""
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise BadInput(f"{str(run_dir)!r} is not a directory: give a run directory")
-    try:
-        meta = json.loads((run_dir / CONFIG).read_text())
-    except FileNotFoundError:
-        raise BadInput(f"{str(run_dir)!r} holds no config.json: not an onearm run") from None
-    except (OSError, json.JSONDecodeError):
-        raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt") from None
-    rows = read_rows(run_dir)
-    result = None
-    if (run_dir / RESULT).exists():
-        try:
-            result = json.loads((run_dir / RESULT).read_text())
-        except (OSError, json.JSONDecodeError):
-            result = None
-    return meta, rows, result
 
 
 def table_columns(meta: dict) -> list[str]:
@@ -107,11 +85,9 @@ def report(run_dir: str | Path, plots: bool = True) -> str:
     meta, rows, result = load_run(run_dir)
     text = summary(meta, rows, result) + "\n" + generation_table(meta, rows)
     if plots and rows:
-        from onearm.reports.figures import write_figures
 
         out = run_dir / "report"
         out.mkdir(exist_ok=True)
-        from onearm.learner.runlog import atomic_write
 
         atomic_write(out / "table.md", text)
         paths = write_figures(meta, rows, out)
@@ -119,5 +95,3 @@ def report(run_dir: str | Path, plots: bool = True) -> str:
     return text
 
 
-def floats(rows: list[dict[str, str]], col: str) -> list[float]:
-    return [float(r[col]) if r.get(col, "") != "" else math.nan for r in rows]

@@ -31,6 +31,8 @@ from typing import Callable
 
 import numpy as np
 
+from onearm.errors import BadInput
+
 
 @dataclass(frozen=True)
 class Stroke:
@@ -44,7 +46,6 @@ class Stroke:
     check_s: float = 0.02
 
     def __post_init__(self) -> None:
-        from onearm.errors import BadInput
 
         for name in ("rest_start_s", "settle_s", "rest_end_s", "settle_end_s", "max_settle_s"):
             v = getattr(self, name)

@@ -24,7 +24,7 @@ trajectories finish (every tolerance met, max generations reached, or diverged).
 Vectorized: optimizers ``gd``, ``momentum``, ``adam``; every schedule (``constant``,
 ``exp``, ``step``, ``inverse``, ``bold``). Not vectorized: ``lm`` (its per-run 2x2 solve
 and Jacobian products are not reproduced bit for bit here) and every other robot or task:
-:mod:`onearm.studies.sweep` runs those one at a time through ``learn.train``.
+:mod:`onearm.studies.run` runs those one at a time through ``learn.train``.
 """
 
 from __future__ import annotations

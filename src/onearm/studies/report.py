@@ -1,7 +1,7 @@
 """Figures and a markdown report of a sweep, made from its results table alone.
 
 ``study_report(results, out)`` reads a sweep folder or results .parquet (see
-:mod:`onearm.studies.sweep`) and writes ``study.md`` and PNG figures (matplotlib, Agg) into
+:mod:`onearm.studies.run`) and writes ``study.md`` and PNG figures (matplotlib, Agg) into
 ``out``: generations against hidden size, learning rate and tolerance (median and the
 10th-90th percentile band over seeds), overshoot against learning rate, the distribution
 of final errors, and optimizers/schedules side by side. Only pyarrow, numpy and
@@ -15,7 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from onearm.errors import BadInput
+from onearm.errors import BadInput, require
+from onearm.learner.runlog import atomic_write
+from onearm.studies.store import read_results
 
 FIGURES = ("generations_vs_hidden", "generations_vs_lr", "overshoot_vs_lr",
            "generations_vs_tolerance", "final_errors", "optimizers")
@@ -30,7 +32,6 @@ class Table:
 
     @classmethod
     def read(cls, path) -> "Table":
-        from onearm.studies.sweep import read_results
 
         t = read_results(path)
         return cls({n: t.column(n).to_numpy(zero_copy_only=False) for n in t.column_names})
@@ -116,7 +117,6 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 
 # -- figures ---------------------------------------------------------------------------------------
 def _plt():
-    from onearm.errors import require
 
     mpl = require("matplotlib", "study")
     mpl.use("Agg")
@@ -368,7 +368,6 @@ def study_report(results, out) -> Path:
                   _md_table(["optimizer", "schedule", "decay", "runs", "converged %",
                              "p10", "median generations", "p90", "sign change %"], rows), ""]
     path = out / "study.md"
-    from onearm.learner.runlog import atomic_write
 
     atomic_write(path, "\n".join(lines) + "\n")
     return path

@@ -9,6 +9,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from onearm.errors import BadInput, require
+from onearm.hardware import pwm as pwm_mod
 from onearm.hardware.mpu6050 import MPU6050
 from onearm.hardware.servo import ServoConfig
 from onearm.robots import stroke as gaits
@@ -31,7 +32,6 @@ def _load(config) -> dict[str, Any]:
 def make_outputs(pwm: dict[str, Any], cfgs: Sequence[ServoConfig], clock, *,
                  pwm_root=None, closers: list | None = None) -> list:
     """PWM outputs for the servos from the ``[pwm]`` table."""
-    from onearm.hardware import pwm as pwm_mod
 
     backend = pwm.get("backend", "sysfs")
     closers = closers if closers is not None else []

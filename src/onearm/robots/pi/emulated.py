@@ -6,10 +6,18 @@ import math
 
 import numpy as np
 
+from onearm.hardware.fakes import (
+    EmulatedClock,
+    FakeMPU6050Bus,
+    FakePWMTree,
+    StreamSource,
+)
 from onearm.hardware.servo import Servo, servo_configs_from
 from onearm.robots.base import NAN
 from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
 from onearm.robots.pi.robot import PiRobot
+from onearm.sensing.mpu6050_model import MPU6050Model
+from onearm.sensing.mpu6050_spec import MPU6050Config
 
 #: the emulated servos' true pulse map: 500 us at 0 deg, 2500 us at 180 deg
 EMULATED_PULSE_US = (500.0, 2500.0)
@@ -63,16 +71,17 @@ class EmulatedWorld:
 
 def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=None,
                       bus_faults=None, cls=PiRobot) -> PiRobot:
-    """See :meth:`PiRobot.emulated`. Imports the simulator (``onearm[sim]``)."""
-    from onearm.hardware.fakes import (
-        EmulatedClock,
-        FakeMPU6050Bus,
-        FakePWMTree,
-        StreamSource,
-    )
+    """The whole Pi stack against emulated devices, the MuJoCo simulator as the world.
+
+    Args:
+        seed: seeds the sensor noise and bias of the fake MPU6050.
+        config: pi TOML (path or dict); default: calibration matching the simulator
+            (500..2500 us over 0..180 deg, rest at the model's home pose).
+        pwm_root: folder for the fake sysfs tree (a temporary one, removed on close,
+            if None).
+        bus_faults: ``bus_faults(fake_bus)`` called after set-up, to inject faults.
+    """
     from onearm.robots.sim.physics import SimPhysics
-    from onearm.sensing.mpu6050_model import MPU6050Model
-    from onearm.sensing.mpu6050_spec import MPU6050Config
 
     physics = SimPhysics(xml_path)
     data = _load(config) if config is not None else {}

@@ -11,7 +11,7 @@ to rest and releases them before it propagates; :meth:`PiRobot.close` does the s
 is idempotent; :meth:`PiRobot.safe_run` also turns SIGTERM (``systemctl stop``) into a
 :class:`Terminated` exception so the same safe stop runs.
 
-:meth:`PiRobot.emulated` builds the whole stack against emulated devices (a fake sysfs
+:func:`onearm.robots.pi.emulated.emulated_pi_robot` builds the whole stack against emulated devices (a fake sysfs
 PWM tree and a fake MPU6050 bus) with the MuJoCo simulator as the world; mujoco is only
 imported there, so the Pi install needs no simulator.
 """
@@ -123,24 +123,6 @@ class PiRobot:
                 c()
 
         return cls(servos, imu, clock, gait=make_gait(data), on_close=close_all)
-
-    @classmethod
-    def emulated(cls, seed: int = 0, config: str | Path | dict[str, Any] | None = None, *,
-                 pwm_root: str | Path | None = None, xml_path: str | None = None,
-                 bus_faults: Callable[[Any], None] | None = None) -> "PiRobot":
-        """The whole Pi stack against emulated devices, the MuJoCo simulator as the world.
-
-        Args:
-            seed: seeds the sensor noise and bias of the fake MPU6050.
-            config: pi TOML (path or dict); default: calibration matching the simulator
-                (500..2500 us over 0..180 deg, rest at the model's home pose).
-            pwm_root: folder for the fake sysfs tree (a temporary one, removed on close,
-                if None).
-            bus_faults: ``bus_faults(fake_bus)`` called after set-up, to inject faults.
-        """
-        from onearm.robots.pi.emulated import emulated_pi_robot  # imports the simulator
-        return emulated_pi_robot(seed, config, pwm_root=pwm_root, xml_path=xml_path,
-                                 bus_faults=bus_faults, cls=cls)
 
     # --- the stroke ------------------------------------------------------------------
 

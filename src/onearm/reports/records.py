@@ -1,0 +1,37 @@
+"""Reading a run's records back: config.json, generations.csv and result.json, for every report, figure, animation and the live page."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from onearm.errors import BadInput
+from onearm.learner.runlog import CONFIG, RESULT, read_rows
+
+
+def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | None]:
+    """(config.json contents, generations.csv rows, result.json or None)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise BadInput(f"{str(run_dir)!r} is not a directory: give a run directory")
+    try:
+        meta = json.loads((run_dir / CONFIG).read_text())
+    except FileNotFoundError:
+        raise BadInput(f"{str(run_dir)!r} holds no config.json: not an onearm run") from None
+    except (OSError, json.JSONDecodeError):
+        raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt") from None
+    rows = read_rows(run_dir)
+    result = None
+    if (run_dir / RESULT).exists():
+        try:
+            result = json.loads((run_dir / RESULT).read_text())
+        except (OSError, json.JSONDecodeError):
+            result = None
+    return meta, rows, result
+
+
+
+def floats(rows: list[dict[str, str]], col: str) -> list[float]:
+    return [float(r[col]) if r.get(col, "") != "" else math.nan for r in rows]
+
