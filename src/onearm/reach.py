@@ -30,6 +30,7 @@ from onearm.factory import make_angle_map
 from onearm.learner.network import load_network
 from onearm.learner.runlog import append_csv_row, atomic_write, fmt
 from onearm.reports.records import load_run
+from onearm.robots.pose import compose, rotate
 
 COLUMNS = ["stroke", "kind", "servo1_deg", "servo2_deg", "dx_cm", "dy_cm", "dheading_deg",
            "x_cm", "y_cm", "heading_deg", "distance_cm", "true_x_cm", "true_y_cm",
@@ -78,9 +79,8 @@ class Pose:
 
     def moved(self, dx: float, dy: float, dheading: float) -> "Pose":
         """After a stroke of body-frame motion (dx forward, dy left, cm; dheading deg)."""
-        c, s = math.cos(math.radians(self.heading)), math.sin(math.radians(self.heading))
-        return Pose(self.x + c * dx - s * dy, self.y + s * dx + c * dy,
-                    math.remainder(self.heading + dheading, 360.0))
+        x, y, _ = compose((self.x, self.y, math.radians(self.heading)), (dx, dy, 0.0))
+        return Pose(float(x), float(y), math.remainder(self.heading + dheading, 360.0))
 
     def distance(self, goal) -> float:
         return math.hypot(goal[0] - self.x, goal[1] - self.y)
@@ -95,11 +95,9 @@ def _chain(stroke: LearnedStroke, n: int):
     """Poses (x, y, heading_rad) after 0..n repetitions of ``stroke`` from the origin."""
 
     out = np.zeros((n + 1, 3))
+    step = (stroke.dx_cm, stroke.dy_cm, math.radians(stroke.dheading_deg))
     for i in range(1, n + 1):
-        x, y, h = out[i - 1]
-        out[i] = (x + math.cos(h) * stroke.dx_cm - math.sin(h) * stroke.dy_cm,
-                  y + math.sin(h) * stroke.dx_cm + math.cos(h) * stroke.dy_cm,
-                  h + math.radians(stroke.dheading_deg))
+        out[i] = compose(out[i - 1], step)
     return out
 
 
@@ -121,10 +119,10 @@ def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
     best: tuple[list[str], float] = ([], pose.distance(goal))
     best_len = None
     for m in range(0, min(n_max, 20) + 1 if k_max else 1):
-        a = _compose(start, crawls[m])
+        a = compose(start, crawls[m])
         for k in range(0, k_max + 1):
-            b = _compose(a, turns[k])
-            ends = b[:2] + _rotate(b[2], crawls[:, :2])  # then n = 0..n_max crawls
+            b = compose(a, turns[k])
+            ends = b[:2] + rotate(b[2], crawls[:, :2])  # then n = 0..n_max crawls
             d = np.hypot(*(ends - goal).T)
             total = m + k + np.arange(n_max + 1)
             ok = (d <= 0.8 * tolerance_cm) & (total <= max_strokes) & (total > 0)
@@ -138,18 +136,6 @@ def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
                 if d[i] < best[1] - 0.05:
                     best = (["crawl"] * m + ["turn"] * k + ["crawl"] * i, float(d[i]))
     return best
-
-
-def _compose(a, b):
-
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
-
-
-def _rotate(h: float, xy):
-
-    c, s = math.cos(h), math.sin(h)
-    return xy @ np.array([[c, s], [-s, c]])
 
 
 def choose(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,

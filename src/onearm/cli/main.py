@@ -8,17 +8,18 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from onearm import __version__
+from onearm.cli.progress import ProgressLine, bar
 from onearm.config import RunConfig, load_toml
 from onearm.errors import BadInput, OnearmError
 from onearm.learner.loop import train
 from onearm.reports.run_report import report
+from onearm.stopping import sigterm_raises
 
 
 class _Parser(argparse.ArgumentParser):
@@ -150,28 +151,15 @@ def _default_out(config) -> Path:
     return out
 
 
-class _Bar:
-    """A one-line progress bar on stderr; silent when stderr is not a terminal."""
+def _train_progress(line: ProgressLine):
+    """The loop's progress callback: a bar of generations and the largest error."""
 
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self.last = 0.0
-
-    def __call__(self, g: int, g_max: int, err, converged: bool) -> None:
-        now = time.monotonic()
-        if not self.enabled or (now - self.last < 0.1 and not converged):
-            return
-        self.last = now
-        width = 30
-        done = int(width * g / g_max)
+    def progress(g: int, g_max: int, err, converged: bool) -> None:
         worst = max(abs(float(e)) for e in err) if len(err) else float("nan")
-        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] generation {g}/{g_max} "
-                         f"largest |error| {worst:8.3f}")
-        sys.stderr.flush()
+        line.show(f"{bar(g, g_max)} generation {g}/{g_max} largest |error| {worst:8.3f}",
+                  force=converged)
 
-    def end(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+    return progress
 
 
 def _cmd_train(args) -> int:
@@ -184,15 +172,15 @@ def _cmd_train(args) -> int:
     else:
         config = _config_from_args(args)
         run_dir, resume = Path(args.out) if args.out else _default_out(config), False
-    bar = _Bar(sys.stderr.isatty() and not args.quiet)
+    line = ProgressLine(sys.stderr.isatty() and not args.quiet)
     try:
-        result = train(config, run_dir, resume=resume, progress=bar)
+        result = train(config, run_dir, resume=resume, progress=_train_progress(line))
     except KeyboardInterrupt:
-        bar.end()
+        line.end()
         print(f"onearm: stopped; every completed generation is recorded in {run_dir}: "
               f"continue with onearm train --resume {run_dir}", file=sys.stderr)
         return 130
-    bar.end()
+    line.end()
     return _print_result(result)
 
 
@@ -223,20 +211,13 @@ def _cmd_report(args) -> int:
 COMMANDS = {"train": _cmd_train, "report": _cmd_report}
 
 
-def _sigterm(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
     try:
         args = parser().parse_args(argv)
-        previous = signal.signal(signal.SIGTERM, _sigterm)
-        try:
+        with sigterm_raises():
             return COMMANDS[args.command](args)
-        finally:
-            signal.signal(signal.SIGTERM, previous)
     except KeyboardInterrupt:
         if debug:
             raise

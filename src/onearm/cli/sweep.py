@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from typing import Any
 
+from onearm.cli.progress import ProgressLine
 from onearm.config import load_toml
 from onearm.errors import BadInput
 from onearm.studies.grid import AXES, make_grid
@@ -46,16 +46,12 @@ def _cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise BadInput(f"--workers {args.workers} is invalid: give a whole number >= 1")
     workers = args.workers or os.cpu_count() or 1
-    t_last = [0.0]
+    line = ProgressLine(sys.stderr.isatty() and not args.quiet, interval_s=0.2)
     done = [0]
 
     def progress(chunk, cols):
         done[0] += len(cols["run"])
-        now = time.monotonic()
-        if sys.stderr.isatty() and not args.quiet and now - t_last[0] > 0.2:
-            t_last[0] = now
-            sys.stderr.write(f"\r{done[0]} runs done")
-            sys.stderr.flush()
+        line.show(f"{done[0]} runs done")
 
     try:
         s = sweep(grid, args.out, engine=args.engine, workers=workers, ray_address=args.ray,
@@ -65,8 +61,7 @@ def _cmd_sweep(args) -> int:
         print(f"onearm: sweep stopped; finished chunks are kept in {args.out}: run the same "
               "command again to do the rest", file=sys.stderr)
         return 130
-    if sys.stderr.isatty() and not args.quiet:
-        sys.stderr.write("\n")
+    line.end()
     print(f"{s.n_runs} runs in {s.n_chunks} chunks ({s.skipped} already done) in "
           f"{s.seconds:.1f} s: {s.out / RESULTS}")
     print(f"report: onearm study-report {s.out} --out {s.out / 'report'}")

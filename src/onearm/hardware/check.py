@@ -10,6 +10,8 @@ import os
 from dataclasses import dataclass
 from typing import Callable
 
+from onearm.sensing.mpu6050_spec import ADDRESSES, WHO_AM_I, WHO_AM_I_VALUE
+
 CONFIG_TXT = "/boot/firmware/config.txt"
 
 
@@ -26,7 +28,7 @@ class Finding:
 
 def _probe(bus, address: int) -> int | None:
     try:
-        return int(bus.read_byte_data(address, 0x75))
+        return int(bus.read_byte_data(address, WHO_AM_I))
     except OSError:
         return None
 
@@ -80,20 +82,20 @@ def _check_sensor(open_bus, i2c_bus: int, address: int) -> list[Finding]:
         return [Finding(f"cannot open I2C bus {i2c_bus} ({exc})",
                         "check that I2C is enabled and the user is in group i2c")]
     try:
-        found = {a: _probe(bus, a) for a in (0x68, 0x69)}
+        found = {a: _probe(bus, a) for a in ADDRESSES}
     finally:
         close = getattr(bus, "close", None)
         if close:
             close()
-    other = 0x69 if address == 0x68 else 0x68
+    other = ADDRESSES[1] if address == ADDRESSES[0] else ADDRESSES[0]
     who = found[address]
-    if who == 0x68:
+    if who == WHO_AM_I_VALUE:
         return []
     if who is not None:
         return [Finding(f"the sensor at {address:#04x} reports WHO_AM_I {who:#04x}, not 0x68",
                         "this is not an MPU6050 (an MPU6500/9250 or a clone); fit a genuine "
                         "MPU6050 board")]
-    if found[other] == 0x68:
+    if found[other] == WHO_AM_I_VALUE:
         return [Finding(f"the MPU6050 answers at {other:#04x}, not at {address:#04x}",
                         f"set address = {other:#04x} in the [imu] table of the config, or "
                         f"tie AD0 {'low' if other == 0x69 else 'high'}")]

@@ -33,7 +33,8 @@ from typing import Callable
 
 import numpy as np
 
-G = 9.80665
+from onearm.sensing.mpu6050_spec import ACCEL_LSB_PER_G, GYRO_LSB_PER_DPS, G
+
 
 
 class EmulatedClock:
@@ -214,8 +215,10 @@ class FakePCA9685Bus:
 
 SampleSource = Callable[[float], tuple]
 
-_ACCEL_LSB_PER_G = (16384.0, 8192.0, 4096.0, 2048.0)
-_GYRO_LSB_PER_DPS = (131.0, 65.5, 32.8, 16.4)
+# Scale factors by AFS_SEL / FS_SEL; the register map below is written from the datasheet
+# apart from the driver, and tests/test_mpu6050_spec.py pins these figures to it.
+_ACCEL_LSB_PER_G = tuple(ACCEL_LSB_PER_G.values())
+_GYRO_LSB_PER_DPS = tuple(GYRO_LSB_PER_DPS.values())
 
 
 def at_rest(accel_mps2=(0.0, 0.0, G), gyro_rads=(0.0, 0.0, 0.0)) -> SampleSource:

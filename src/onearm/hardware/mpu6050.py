@@ -22,23 +22,45 @@ from typing import Callable
 import numpy as np
 
 from onearm.errors import BadInput, HardwareError
+from onearm.sensing.mpu6050_spec import (
+    ACCEL_CONFIG,
+    ACCEL_LSB_PER_G,
+    ACCEL_RANGES_G,
+    ACCEL_XOUT_H,
+    ADDRESSES,
+    CLK_PLL_XGYRO,
+    CONFIG,
+    FIFO_COUNT_H,
+    FIFO_EN,
+    FIFO_EN_ACCEL,
+    FIFO_EN_XG,
+    FIFO_EN_YG,
+    FIFO_EN_ZG,
+    FIFO_R_W,
+    FIFO_SIZE,
+    FS_SHIFT,
+    GYRO_CONFIG,
+    GYRO_LSB_PER_DPS,
+    GYRO_RANGES_DPS,
+    INT_FIFO_OFLOW,
+    INT_STATUS,
+    PWR_MGMT_1,
+    PWR_RESET,
+    PWR_SLEEP,
+    SMPLRT_DIV,
+    TEMP_LSB_PER_C,
+    TEMP_OFFSET_C,
+    USER_CTRL,
+    USER_FIFO_EN,
+    USER_FIFO_RESET,
+    WHO_AM_I,
+    WHO_AM_I_VALUE,
+    G,
+    gyro_output_rate_hz,
+)
 
-SMPLRT_DIV, CONFIG, GYRO_CONFIG, ACCEL_CONFIG = 0x19, 0x1A, 0x1B, 0x1C
-FIFO_EN, INT_STATUS, ACCEL_XOUT_H = 0x23, 0x3A, 0x3B
-USER_CTRL, PWR_MGMT_1, FIFO_COUNT_H, FIFO_R_W, WHO_AM_I = 0x6A, 0x6B, 0x72, 0x74, 0x75
-
-PWR_RESET, PWR_SLEEP, CLK_PLL_XGYRO = 0x80, 0x40, 0x01
-USER_FIFO_EN, USER_FIFO_RESET = 0x40, 0x04
-FIFO_EN_GYRO_ACCEL = 0x70 | 0x08  # XG, YG, ZG and ACCEL: 12-byte frames
-INT_FIFO_OFLOW = 0x10
-FIFO_SIZE = 1024
+FIFO_EN_GYRO_ACCEL = FIFO_EN_XG | FIFO_EN_YG | FIFO_EN_ZG | FIFO_EN_ACCEL  # 12-byte frames
 FRAME = 12
-G = 9.80665
-
-ACCEL_RANGES_G = {2: 0, 4: 1, 8: 2, 16: 3}  #: ±g -> ACCEL_CONFIG bits 4:3
-GYRO_RANGES_DPS = {250: 0, 500: 1, 1000: 2, 2000: 3}  #: ±°/s -> GYRO_CONFIG bits 4:3
-ACCEL_LSB_PER_G = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}  # datasheet
-GYRO_LSB_PER_DPS = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}  # datasheet
 RETRY_ERRNOS = {errno.EREMOTEIO, errno.EIO, errno.ETIMEDOUT, errno.EAGAIN}
 BLOCK_MAX = 32  # the SMBus / smbus2 limit for one block read
 
@@ -83,7 +105,7 @@ class MPU6050:
                  gyro_range_dps: int = 500, dlpf: int = 3, sample_rate_hz: float = 200.0,
                  retries: int = 6, backoff_s: float = 0.001,
                  sleep: Callable[[float], None] = time.sleep):
-        if address not in (0x68, 0x69):
+        if address not in ADDRESSES:
             raise BadInput(f"MPU6050 address {address!r} is invalid: give 0x68 (AD0 low) "
                            "or 0x69 (AD0 high)")
         if accel_range_g not in ACCEL_RANGES_G:
@@ -93,7 +115,7 @@ class MPU6050:
                            "1000 or 2000")
         if isinstance(dlpf, bool) or dlpf not in range(8):
             raise BadInput(f"DLPF setting {dlpf!r} is invalid: give 0..6 (3 = 44 Hz)")
-        base = 8000.0 if dlpf in (0, 7) else 1000.0
+        base = gyro_output_rate_hz(dlpf)
         if not (isinstance(sample_rate_hz, (int, float)) and
                 base / 256 <= sample_rate_hz <= base):
             raise BadInput(f"sample rate {sample_rate_hz!r} Hz is invalid: give "
@@ -158,7 +180,7 @@ class MPU6050:
                                 "bit 7) never cleared: power-cycle the sensor")
         self._write(PWR_MGMT_1, CLK_PLL_XGYRO)  # wake, clock from the X gyro PLL
         who = self._read(WHO_AM_I)
-        if who != 0x68:
+        if who != WHO_AM_I_VALUE:
             what = KNOWN_IDS.get(who, "not an MPU6050")
             raise HardwareError(
                 f"WHO_AM_I at address {self.address:#04x} reads {who:#04x}, expected 0x68: "
@@ -166,8 +188,8 @@ class MPU6050:
                 "low, 0x69 with AD0 high)")
         self._write(CONFIG, self.dlpf)
         self._write(SMPLRT_DIV, self.div)
-        self._write(GYRO_CONFIG, GYRO_RANGES_DPS[self.gyro_range_dps] << 3)
-        self._write(ACCEL_CONFIG, ACCEL_RANGES_G[self.accel_range_g] << 3)
+        self._write(GYRO_CONFIG, GYRO_RANGES_DPS.index(self.gyro_range_dps) << FS_SHIFT)
+        self._write(ACCEL_CONFIG, ACCEL_RANGES_G.index(self.accel_range_g) << FS_SHIFT)
         self._sleep(0.03)  # gyro PLL settling
 
     # --- reads -------------------------------------------------------------------------
@@ -181,7 +203,7 @@ class MPU6050:
         """One 14-byte burst: accel (3,) m/s², gyro (3,) rad/s, temperature °C."""
         w = decode(self._block(ACCEL_XOUT_H, 14), 7)
         accel, gyro = self._scale(w[:, [0, 1, 2, 4, 5, 6]])
-        return accel[0], gyro[0], float(w[0, 3] / 340.0 + 36.53)
+        return accel[0], gyro[0], float(w[0, 3] / TEMP_LSB_PER_C + TEMP_OFFSET_C)
 
     def start_fifo(self) -> None:
         """Empty the FIFO and start filling it with accel+gyro frames at the sample rate."""

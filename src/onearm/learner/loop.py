@@ -32,16 +32,12 @@ from onearm.learner.explore import (
 )
 from onearm.learner.network import Network, load_network
 from onearm.learner.optim import make_optimizer
-from onearm.learner.runlog import RunLog, atomic_write
+from onearm.learner.runlog import RunLog, atomic_write, columns_of
 from onearm.robots.base import Outcome, Robot
 from onearm.tasks.base import Task
 
 #: Name of the copy of ``--init-network`` kept in the run directory.
 INIT_NETWORK = "initial_network.json"
-
-BASE_COLUMNS = ["generation", "servo1_deg", "servo2_deg"]
-TAIL_COLUMNS = ["loss", "lr", "step_scale", "input", "trials", "command1_deg", "command2_deg",
-                "time_s"]
 
 #: progress(generation, max_generations, error, converged)
 Progress = Callable[[int, int, np.ndarray, bool], None]
@@ -67,7 +63,7 @@ class Result:
 
 
 def columns_for(task: Task) -> list[str]:
-    return BASE_COLUMNS + list(task.error_columns) + TAIL_COLUMNS + list(task.extra_columns)
+    return columns_of(task.error_columns, task.extra_columns)
 
 
 def build(config: RunConfig) -> tuple[AngleMap, Robot, Task]:

@@ -21,6 +21,14 @@ import numpy as np
 from onearm.errors import BadInput
 from onearm.learner.network import Network
 
+#: Adam's defaults (Kingma and Ba, 2015): decay of the first and second moment estimates
+#: and the denominator's epsilon. The batched engine (:mod:`onearm.studies.batched`)
+#: imports these.
+ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
+#: Bold driver: the learning rate's factor after a generation whose loss fell / rose.
+BOLD_UP, BOLD_DOWN = 1.1, 0.5
+#: Step schedule: the learning rate's factor every ``step_every`` generations.
+STEP_FACTOR = 0.5
 
 # -- learning-rate schedules -------------------------------------------------------------
 class Schedule:
@@ -61,7 +69,7 @@ class StepSchedule(Schedule):
     name = "step"
 
     def lr(self, generation: int) -> float:
-        return self.lr0 * 0.5 ** ((generation - 1) // self.step_every)
+        return self.lr0 * STEP_FACTOR ** ((generation - 1) // self.step_every)
 
 
 class InverseSchedule(Schedule):
@@ -88,7 +96,7 @@ class BoldDriverSchedule(Schedule):
 
     def observe(self, loss: float) -> None:
         if self.last_loss is not None:
-            self.current *= 1.1 if loss < self.last_loss else 0.5
+            self.current *= BOLD_UP if loss < self.last_loss else BOLD_DOWN
         self.last_loss = loss
 
     def get_state(self) -> dict[str, Any]:
@@ -160,8 +168,8 @@ class Adam(GradientDescent):
 
     name = "adam"
 
-    def __init__(self, schedule: Schedule, beta1: float = 0.9, beta2: float = 0.999,
-                 eps: float = 1e-8, **_):
+    def __init__(self, schedule: Schedule, beta1: float = ADAM_BETA1,
+                 beta2: float = ADAM_BETA2, eps: float = ADAM_EPS, **_):
         super().__init__(schedule)
         self.beta1, self.beta2, self.eps = beta1, beta2, eps
         self.m: np.ndarray | None = None

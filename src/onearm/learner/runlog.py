@@ -27,9 +27,7 @@ import fcntl
 import io
 import json
 import os
-import signal
 import tempfile
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,6 +35,7 @@ from typing import Any
 from onearm import __version__
 from onearm.config import RunConfig, load_json_config
 from onearm.errors import BadInput
+from onearm.stopping import signals_deferred
 
 CONFIG = "config.json"
 CSV = "generations.csv"
@@ -104,6 +103,22 @@ def fmt(v: Any) -> str:
     if isinstance(v, float):
         return "" if v != v else repr(v)
     return str(v)
+
+
+#: The columns of generations.csv around the task's own (see the module docstring).
+BASE_COLUMNS = ["generation", "servo1_deg", "servo2_deg"]
+TAIL_COLUMNS = ["loss", "lr", "step_scale", "input", "trials", "command1_deg", "command2_deg",
+                "time_s"]
+
+
+def columns_of(error_columns, extra_columns) -> list[str]:
+    """The header of generations.csv for a task's error and extra columns."""
+    return BASE_COLUMNS + list(error_columns) + TAIL_COLUMNS + list(extra_columns)
+
+
+def error_columns(columns: list[str]) -> list[str]:
+    """The error columns of a run, from its header (config.json's ``columns``)."""
+    return columns[len(BASE_COLUMNS):columns.index(TAIL_COLUMNS[0])]
 
 
 @dataclass
@@ -206,7 +221,7 @@ class RunLog:
         """Write one generation: its CSV row, then its networks.jsonl line; each reaches
         the disk (flush + fsync) before this returns. Ctrl-C and SIGTERM are held off
         while the two are written, so a stop never leaves a generation half-recorded."""
-        with _signals_deferred():
+        with signals_deferred():
             self._append(row, record)
 
     def _append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
@@ -235,35 +250,6 @@ class RunLog:
 
     def __exit__(self, *exc):
         self.close()
-
-
-@contextlib.contextmanager
-def _signals_deferred():
-    """Hold SIGINT and SIGTERM while a generation is written, then act on them.
-
-    The handlers are swapped for ones that only note the signal (a signal the C level
-    caught just before is also handled by the swapped handler, since Python looks the
-    handler up when it runs it); afterwards the original handlers are restored and called.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[tuple[int, Any]] = []
-    sigs = (signal.SIGINT, signal.SIGTERM)
-    old = {s: signal.getsignal(s) for s in sigs}
-    for s in sigs:
-        signal.signal(s, lambda signum, frame: caught.append((signum, frame)))
-    try:
-        yield
-    finally:
-        for s in sigs:
-            signal.signal(s, old[s])
-        for signum, frame in caught[:1]:
-            handler = old[signum]
-            if callable(handler):
-                handler(signum, frame)
-            elif handler == signal.SIG_DFL:
-                signal.raise_signal(signum)
 
 
 def _complete_lines(path: Path) -> list[dict[str, Any]]:

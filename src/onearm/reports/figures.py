@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from onearm.errors import require
-from onearm.learner.runlog import atomic_path
+from onearm.learner.runlog import atomic_path, error_columns
 from onearm.reports.records import floats
 
 
@@ -54,7 +54,7 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
     paths.append(_save(fig, out / "evolution.png"))
 
     cols = meta["columns"]
-    err_cols = cols[3:cols.index("loss")]
+    err_cols = error_columns(cols)
     tols = _tolerances(cfg, err_cols)
     fig, axes = plt.subplots(len(err_cols) if physical else 1, 1, squeeze=False, sharex=True,
                              figsize=(7, 3.2 * len(err_cols) if physical else 4.2))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from onearm.learner.runlog import atomic_write
+from onearm.learner.runlog import BASE_COLUMNS, atomic_write, error_columns
 from onearm.reports.figures import write_figures
 from onearm.reports.records import load_run
 
@@ -24,8 +24,8 @@ _MOTION = ("dx_cm", "true_dx_cm", "dheading_deg", "true_dheading_deg", "trials")
 
 def table_columns(meta: dict) -> list[str]:
     cols = meta["columns"]
-    i = cols.index("loss")
-    return cols[:i] + [c for c in _MOTION if c in cols and "dx_cm" in cols]
+    return (BASE_COLUMNS + error_columns(cols)
+            + [c for c in _MOTION if c in cols and "dx_cm" in cols])
 
 
 def _cell(v: str) -> str:

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from onearm.errors import BadInput
+from onearm.sensing.mpu6050_spec import G
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,7 @@ def _rotations_imufusion(gyro_rads: np.ndarray, accel_ms2: np.ndarray, dt: float
     ahrs.skip_startup()  # else heading is held at 0 for the first seconds
     q = []
     for w, a in zip(gyro_rads, accel_ms2):
-        ahrs.update_no_magnetometer(np.rad2deg(w), a / 9.80665)
+        ahrs.update_no_magnetometer(np.rad2deg(w), a / G)
         q.append(ahrs.get_quaternion())
     q = np.asarray(q)
     w, x, y, z = q.T

@@ -1,4 +1,13 @@
-"""The MPU6050 as the datasheet specifies it: ranges, scale factors, noise; read by the simulated chip, the driver and the fake bus."""
+"""The MPU6050 as the datasheet specifies it, written once.
+
+Ranges and scale factors (Product Specification rev 3.4, tables 6.1 and 6.2), register
+addresses and bits (Register Map rev 4.2), the digital low-pass filter table (register 26)
+and the identity register. The simulated chip (:mod:`onearm.sensing.mpu6050_model`), the
+driver (:mod:`onearm.hardware.mpu6050`) and the fake bus (:mod:`onearm.hardware.fakes`)
+all read these; ``tests/test_mpu6050_spec.py`` pins them to the datasheet's figures.
+
+Imports nothing but :mod:`onearm.errors`: the Pi install reads it too.
+"""
 
 from __future__ import annotations
 
@@ -6,16 +15,44 @@ from dataclasses import dataclass
 
 from onearm.errors import BadInput
 
-G = 9.80665  # m/s^2, standard gravity (the MPU6050 datasheet's g)
+G = 9.80665  # m/s^2, standard gravity (the datasheet's g); the only place it is written
+
+#: Accelerometer full scale (+-g) -> sensitivity, LSB per g (AFS_SEL 0..3).
+ACCEL_LSB_PER_G: dict[int, float] = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}
+#: Gyroscope full scale (+-deg/s) -> sensitivity, LSB per deg/s (FS_SEL 0..3).
+GYRO_LSB_PER_DPS: dict[int, float] = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
+ACCEL_RANGES_G = tuple(ACCEL_LSB_PER_G)  # (2, 4, 8, 16), in AFS_SEL order
+GYRO_RANGES_DPS = tuple(GYRO_LSB_PER_DPS)  # (250, 500, 1000, 2000), in FS_SEL order
+FS_SHIFT = 3  # AFS_SEL / FS_SEL sit in bits 4:3 of ACCEL_CONFIG / GYRO_CONFIG
+
+# -- register addresses ---------------------------------------------------------------
+SMPLRT_DIV, CONFIG, GYRO_CONFIG, ACCEL_CONFIG = 0x19, 0x1A, 0x1B, 0x1C
+FIFO_EN, INT_STATUS, ACCEL_XOUT_H = 0x23, 0x3A, 0x3B
+USER_CTRL, PWR_MGMT_1, FIFO_COUNT_H, FIFO_R_W, WHO_AM_I = 0x6A, 0x6B, 0x72, 0x74, 0x75
+
+# -- bits -----------------------------------------------------------------------------
+PWR_RESET, PWR_SLEEP, CLK_PLL_XGYRO = 0x80, 0x40, 0x01  # PWR_MGMT_1
+USER_FIFO_EN, USER_FIFO_RESET = 0x40, 0x04  # USER_CTRL
+FIFO_EN_TEMP, FIFO_EN_XG, FIFO_EN_YG, FIFO_EN_ZG, FIFO_EN_ACCEL = 0x80, 0x40, 0x20, 0x10, 0x08
+INT_DATA_RDY, INT_FIFO_OFLOW = 0x01, 0x10  # INT_STATUS
+FIFO_SIZE = 1024  # bytes
+TEMP_LSB_PER_C, TEMP_OFFSET_C = 340.0, 36.53  # temperature = raw / 340 + 36.53 deg C
+
+#: The identity register's value on a genuine MPU6050, and the two I2C addresses
+#: (AD0 low, AD0 high).
+WHO_AM_I_VALUE = 0x68
+ADDRESSES = (0x68, 0x69)
+
+#: DLPF_CFG (CONFIG bits 2:0) -> (accelerometer bandwidth Hz, gyroscope bandwidth Hz);
+#: 7 is reserved (no filter, as 0).
+DLPF_BANDWIDTH_HZ: dict[int, tuple[float, float]] = {
+    0: (260.0, 256.0), 1: (184.0, 188.0), 2: (94.0, 98.0), 3: (44.0, 42.0),
+    4: (21.0, 20.0), 5: (10.0, 10.0), 6: (5.0, 5.0)}
 
 
-
-ACCEL_RANGES_G = (2, 4, 8, 16)
-
-
-
-GYRO_RANGES_DPS = (250, 500, 1000, 2000)
-
+def gyro_output_rate_hz(dlpf: int) -> float:
+    """The rate SMPLRT_DIV divides, Hz: 8 kHz with the DLPF off (0 or 7), else 1 kHz."""
+    return 8000.0 if dlpf in (0, 7) else 1000.0
 
 
 @dataclass
@@ -24,11 +61,12 @@ class MPU6050Config:
 
     Attributes:
         sample_hz: output data rate, Hz (1 kHz / (1 + SMPLRT_DIV) with the DLPF on).
-        accel_range_g: full scale, g (2, 4, 8 or 16); 8 by default (see module doc).
+        accel_range_g: full scale, g (2, 4, 8 or 16); 8 by default (see
+            :mod:`onearm.sensing.mpu6050_model`).
         gyro_range_dps: full scale, deg/s (250, 500, 1000 or 2000); 500 by default.
         accel_noise_ug_rthz: accel noise density, micro-g per sqrt(Hz) (datasheet 400).
         gyro_noise_dps_rthz: gyro noise density, deg/s per sqrt(Hz) (datasheet 0.005).
-        accel_bias_mg: 1-sigma per-axis constant accel bias, mg (assumed, see module doc).
+        accel_bias_mg: 1-sigma per-axis constant accel bias, mg (assumed, see the model).
         gyro_bias_dps: 1-sigma per-axis constant gyro bias, deg/s (assumed).
     """
 
@@ -51,9 +89,11 @@ class MPU6050Config:
 
     @property
     def accel_lsb_per_g(self) -> float:
-        return 32768.0 / self.accel_range_g  # 16384 at +-2 g, 4096 at +-8 g
+        """Sensitivity, LSB per g (4096 at +-8 g)."""
+        return ACCEL_LSB_PER_G[self.accel_range_g]
 
     @property
     def gyro_lsb_per_dps(self) -> float:
-        return 131.0 * 250.0 / self.gyro_range_dps  # 131 at +-250 deg/s
-
+        """Sensitivity, LSB per deg/s (65.5 at +-500 deg/s; the datasheet's 32.8 and 16.4
+        at +-1000 and +-2000, not 131 * 250 / range)."""
+        return GYRO_LSB_PER_DPS[self.gyro_range_dps]

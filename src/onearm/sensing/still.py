@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from onearm.sensing.mpu6050_spec import MPU6050Config
+from onearm.sensing.mpu6050_spec import MPU6050Config, G
 
 
 @dataclass(frozen=True)
@@ -43,10 +43,10 @@ class StillRule:
                 **kw) -> "StillRule":
         """Thresholds from an MPU6050 configuration's noise densities and sample rate."""
         c = config or MPU6050Config()
-        a = c.accel_noise_ug_rthz * 1e-6 * 9.80665 * np.sqrt(c.sample_hz / 2)
+        a = c.accel_noise_ug_rthz * 1e-6 * G * np.sqrt(c.sample_hz / 2)
         g = np.deg2rad(c.gyro_noise_dps_rthz) * np.sqrt(c.sample_hz / 2)
         # one LSB of quantization (uniform, variance LSB^2/12) adds to the white noise
-        a = float(np.hypot(a, 9.80665 / c.accel_lsb_per_g / np.sqrt(12)))
+        a = float(np.hypot(a, G / c.accel_lsb_per_g / np.sqrt(12)))
         g = float(np.hypot(g, np.deg2rad(1.0 / c.gyro_lsb_per_dps) / np.sqrt(12)))
         return cls(a, g, window_s, **kw)
 

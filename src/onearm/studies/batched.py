@@ -36,6 +36,7 @@ import numpy as np
 
 from onearm.learner.angles import AngleMap
 from onearm.learner.network import Network
+from onearm.learner.optim import ADAM_BETA1, ADAM_BETA2, ADAM_EPS, BOLD_DOWN, BOLD_UP, STEP_FACTOR
 
 VECTOR_OPTIMIZERS = ("gd", "momentum", "adam")
 VECTOR_SCHEDULES = ("constant", "exp", "step", "inverse", "bold")
@@ -107,7 +108,7 @@ class _LR:
         if s == "exp":
             return self.lr0 * (1.0 - self.decay) ** (g - 1)
         if s == "step":
-            return self.lr0 * 0.5 ** ((g - 1) // self.step_every)
+            return self.lr0 * STEP_FACTOR ** ((g - 1) // self.step_every)
         if s == "inverse":
             return self.lr0 / (1.0 + self.decay * (g - 1))
         return self.current  # bold
@@ -116,7 +117,8 @@ class _LR:
         if self.schedule != "bold":
             return
         if self.last is not None:
-            self.current = np.where(loss < self.last, self.current * 1.1, self.current * 0.5)
+            self.current = np.where(loss < self.last, self.current * BOLD_UP,
+                                    self.current * BOLD_DOWN)
         self.last = loss
 
     def keep(self, idx: np.ndarray) -> None:
@@ -182,7 +184,7 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
         state = [np.zeros_like(a) for a in (w1, b1, w2, b2)]
     elif optimizer == "adam":
         state = [np.zeros_like(a) for a in (w1, b1, w2, b2) for _ in range(2)]
-    beta1, beta2, eps = 0.9, 0.999, 1e-8
+    beta1, beta2, eps = ADAM_BETA1, ADAM_BETA2, ADAM_EPS
 
     err0 = None
     prev_err = None

@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import signal
-import threading
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -33,17 +31,16 @@ from onearm.hardware.mpu6050 import MPU6050
 from onearm.hardware.servo import Servo, move_together, servo_configs_from
 from onearm.robots import stroke as gaits
 from onearm.robots.base import NAN, Outcome
+from onearm.robots.pose import relative
 from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
 from onearm.sensing.estimate import Estimate, estimate_stroke
 from onearm.sensing.mpu6050_spec import MPU6050Config
 from onearm.sensing.still import StillRule
+from onearm.stopping import Terminated, sigterm_raises
+
+__all__ = ["PiRobot", "Terminated"]
 
 STEP_S = 0.02  #: one PWM frame: servo commands and FIFO drains happen this often, s
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM arrived (e.g. ``systemctl stop``) inside :meth:`PiRobot.safe_run`. A
-    KeyboardInterrupt so that ``except Exception`` in a caller does not swallow it."""
 
 
 class PiRobot:
@@ -235,12 +232,9 @@ class PiRobot:
                       trace=dict(tr, imu_hz=imu.sample_rate_hz, imu_samples=len(a))
                       if self.trace else None)
         if pose0 is not None:
-            x0, y0, yaw0 = pose0
-            x1, y1, yaw1 = self.truth()
-            c, s = math.cos(yaw0), math.sin(yaw0)
-            out.true_dx_cm = 100 * (c * (x1 - x0) + s * (y1 - y0))
-            out.true_dy_cm = 100 * (-s * (x1 - x0) + c * (y1 - y0))
-            out.true_dheading_deg = math.degrees(math.remainder(yaw1 - yaw0, 2 * math.pi))
+            fwd, left, turn = relative(pose0, self.truth())
+            out.true_dx_cm, out.true_dy_cm = 100 * fwd, 100 * left
+            out.true_dheading_deg = math.degrees(turn)
         return out
 
     # --- safety ----------------------------------------------------------------------
@@ -276,21 +270,11 @@ class PiRobot:
     def safe_run(self):
         """``with robot.safe_run():`` SIGTERM raises :class:`Terminated`; on leaving
         (normally, by an exception or Ctrl-C) the robot is closed: rest, then released."""
-        previous = None
-        main = threading.current_thread() is threading.main_thread()
-        if main:
-            def on_term(signum, frame):
-                raise Terminated("SIGTERM: stopping safely (servos to rest, released)")
-
-            previous = signal.signal(signal.SIGTERM, on_term)
-        try:
-            yield self
-        finally:
+        with sigterm_raises("SIGTERM: stopping safely (servos to rest, released)"):
             try:
-                self.close()
+                yield self
             finally:
-                if main:
-                    signal.signal(signal.SIGTERM, previous)
+                self.close()
 
     def __enter__(self):
         return self

@@ -35,6 +35,7 @@ import numpy as np
 from onearm.errors import BadInput
 from onearm.robots import stroke as gaits
 from onearm.robots.base import NAN, Outcome
+from onearm.robots.pose import relative
 from onearm.robots.sim.physics import (
     SimPhysics,
 )
@@ -140,15 +141,11 @@ class SimRobot:
                                   self.gait.rest_end_s, method=self.estimator)
         else:  # still moving after max_settle_s: the zero-velocity update cannot hold
             est = Estimate(NAN, NAN, NAN)
-        x1, y1, yaw1 = ph.chassis_pose()
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        dxw, dyw = x1 - x0, y1 - y0
-        dpsi = math.remainder(yaw1 - yaw0, 2 * math.pi)
+        fwd, left, turn = relative((x0, y0, yaw0), ph.chassis_pose())
         return Outcome(
             angles_deg=reached,
             dx_cm=est.dx_cm, dy_cm=est.dy_cm, dheading_deg=est.dheading_deg,
-            true_dx_cm=100 * (c * dxw + s * dyw), true_dy_cm=100 * (-s * dxw + c * dyw),
-            true_dheading_deg=math.degrees(dpsi),
+            true_dx_cm=100 * fwd, true_dy_cm=100 * left, true_dheading_deg=math.degrees(turn),
             duration_s=float(ph.data.time) - t0,
             trace=tr if self.trace else None,
         )
