@@ -54,10 +54,10 @@ BAD = [
     (["--target", "200", "120"], "outside the servo range"),
     (["--target", "90", "-5"], "outside the servo range"),
     (["--target", "nan", "90"], "target nan"),
-    (["--max-generations", "0"], "max_generations 0"),
+    (["--max-generations", "0"], "--max-generations 0"),
     (["--optimizer", "sgdx"], "optimizer 'sgdx' is unknown"),
     (["--schedule", "wavy"], "schedule 'wavy' is unknown"),
-    (["--angle-range", "wide"], "angle_range 'wide' is unknown"),
+    (["--angle-range", "wide"], "--angle-range 'wide' is unknown"),
 ]
 
 

@@ -44,8 +44,8 @@ def test_physical_task_needs_a_robot_that_moves(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("flag, value, fragment", [
-    ("--distance", "far", "not a number"), ("--heading-tolerance", "0", "heading_tolerance_deg 0"),
-    ("--gradient", "magic", "gradient 'magic'"), ("--probe-step", "0.9", "probe_step 0.9")])
+    ("--distance", "far", "not a number"), ("--heading-tolerance", "0", "--heading-tolerance 0"),
+    ("--gradient", "magic", "gradient 'magic'"), ("--probe-step", "0.9", "--probe-step 0.9")])
 def test_bad_crawl_settings(tmp_path, capsys, flag, value, fragment):
     code, _, err = run(capsys, "train", "--task", "crawl", flag, value, "--out", str(tmp_path / "r"))
     assert code == 2 and fragment in err

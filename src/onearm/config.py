@@ -1,18 +1,30 @@
 """The run's whole configuration: enough, with its seed, to reproduce the run alone.
 
-Loaded from TOML (``--config FILE.toml``, the same field names), overridden by CLI
-flags, validated at once, and saved as ``config.json`` in the run directory.
+Every setting is a field of :class:`RunConfig`, written once: its default, its docstring
+(the help of its flag, with units) and its metadata (:func:`setting`: the flag, metavar,
+parser and choices), from which :mod:`onearm.cli.options` generates the flags of
+``onearm train`` and ``onearm sweep``. In a TOML file (``--config FILE.toml``, see
+examples/train.toml) a setting's key is its flag without the dashes (``distance`` for
+``--distance``, ``max_generations`` or ``max-generations`` for ``--max-generations``); the
+field names (``required_dx_cm``) are accepted too, so older files and the saved
+``config.json`` keep working. Flags override the file; the result is validated at once
+(errors name the setting as the user wrote it) and saved as ``config.json`` in the run
+directory.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
+import inspect
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from onearm.errors import BadInput
 from onearm.learner.angles import PRESETS
@@ -20,6 +32,7 @@ from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
 ROBOTS = ("kinematic", "sim", "pi")
 TASKS = ("target", "crawl", "turn")
+GRADIENTS = ("model", "fd", "spsa")
 
 #: Defaults that differ by task, applied by :meth:`RunConfig.from_dict` (the CLI and TOML
 #: files) to settings not given. The dataclass defaults are those of ``target`` (the
@@ -35,180 +48,364 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 
+# -- how a setting is typed ---------------------------------------------------------------
+def parse_number(text: str) -> float:
+    """A flag's text -> float; raises ValueError naming the text."""
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not a number") from None
+
+
+def parse_whole(text: str) -> int:
+    """A flag's text -> int; raises ValueError naming the text."""
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not a whole number") from None
+
+
+def parse_distance(text: str) -> float | str:
+    """``--distance``: a number of cm, or ``max``."""
+    return "max" if text == "max" else parse_number(text)
+
+
+def setting(flag: str, *, parse: Callable[[str], Any] = str, metavar: Any = None,
+            choices: tuple[str, ...] | None = None, nargs: int | None = None,
+            example: Any = None, sweep_flag: str | None = None) -> dict[str, Any]:
+    """A field's metadata: how the user writes the setting.
+
+    Args:
+        flag: the command-line flag (``--distance``); the TOML key is the flag without its
+            dashes, ``-`` written ``_`` (``distance``, ``max_generations``).
+        parse: text -> value for the command line (``bool`` makes an on/off flag).
+        metavar: what the help shows for the value (a tuple with ``nargs``).
+        choices: the allowed values (checked by :meth:`RunConfig.validate`, shown in help).
+        nargs: number of values the flag takes (``--target A B``).
+        example: a valid value, shown in error messages as the fix.
+        sweep_flag: the flag's name in ``onearm sweep`` when it differs (``--seeds``).
+    """
+    return {"flag": flag, "parse": parse, "metavar": metavar, "choices": choices,
+            "nargs": nargs, "example": example, "sweep_flag": sweep_flag}
+
+
+def _field(default: Any = dataclasses.MISSING, **meta) -> Any:
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata=setting(**meta))
+    return field(default=default, metadata=setting(**meta))
+
+
 @dataclass
 class RunConfig:
     """One run of the generation loop."""
 
-    robot: str = "kinematic"
+    robot: str = _field("kinematic", flag="--robot", choices=ROBOTS, example="sim")
     """Which robot performs the strokes: ``kinematic`` (the paper's simulation: servos
     reach the angles exactly), ``sim`` (MuJoCo physics) or ``pi`` (the real robot)."""
 
-    task: str = "target"
+    task: str = _field("target", flag="--task", choices=TASKS, example="crawl")
     """What the robot must achieve: ``target`` (required angles, the paper's section 3),
     ``crawl`` (forward displacement per stroke, heading held) or ``turn`` (a heading
     change per stroke)."""
 
-    hidden: int = 2
+    hidden: int = _field(2, flag="--hidden", parse=parse_whole, metavar="H", example=2)
     """Number of sigmoid neurons in the hidden layer (H)."""
 
-    lr: float = 0.8
+    lr: float = _field(0.8, flag="--lr", parse=parse_number, example=0.8)
     """Learning rate (the first one, when a schedule changes it)."""
 
-    tolerance: float = 1.0
+    tolerance: float = _field(1.0, flag="--tolerance", parse=parse_number, example=1)
     """Error tolerance, in the task's units: degrees per servo for ``target``, cm of
     forward displacement for ``crawl``, degrees of heading for ``turn``."""
 
-    target: list[float] = field(default_factory=lambda: [90.0, 120.0])
+    target: list[float] = _field([90.0, 120.0], flag="--target", parse=parse_number, nargs=2,
+                                 metavar=("A", "B"), example=[90, 120])
     """Required servo angles in degrees, one per servo (``target`` task)."""
 
-    angle_range: str = "servo"
+    angle_range: str = _field("servo", flag="--angle-range", choices=tuple(PRESETS),
+                              example="servo")
     """Normalization preset: ``servo`` (0..180 degrees, section 2.4's formula; on the
     ``sim`` and ``pi`` robots, each servo's own limits from the model or calibration) or
     ``paper-tables`` (-180..180 degrees, the scale of the paper's Tables 3 and 4)."""
 
-    seed: int = 0
+    seed: int = _field(0, flag="--seed", parse=parse_whole, example=0, sweep_flag="--seeds")
     """Seed of the run's one random generator (weights, input value, probes, noise)."""
 
-    max_generations: int = 10000
+    max_generations: int = _field(10000, flag="--max-generations", parse=parse_whole,
+                                  metavar="N", example=10000)
     """Stop, unconverged (exit code 3), after this many generations."""
 
-    optimizer: str = "gd"
+    optimizer: str = _field("gd", flag="--optimizer", choices=tuple(OPTIMIZERS), example="gd")
     """``gd`` (the paper's gradient descent), ``momentum``, ``adam`` or ``lm``."""
 
-    schedule: str = "constant"
+    schedule: str = _field("constant", flag="--schedule", choices=tuple(SCHEDULES),
+                           example="constant")
     """Learning-rate schedule: ``constant``, ``exp``, ``step``, ``inverse`` or ``bold``."""
 
-    decay: float = 0.01
+    decay: float = _field(0.01, flag="--decay", parse=parse_number, example=0.01)
     """Decay per generation for the ``exp`` and ``inverse`` schedules."""
 
-    step_every: int = 50
+    step_every: int = _field(50, flag="--step-every", parse=parse_whole, metavar="N",
+                             example=50)
     """Generations between halvings for the ``step`` schedule."""
 
-    momentum: float = 0.9
+    momentum: float = _field(0.9, flag="--momentum", parse=parse_number, example=0.9)
     """Momentum coefficient of the ``momentum`` optimizer."""
 
-    max_step: float = 0.25
+    max_step: float = _field(0.25, flag="--max-step", parse=parse_number, example=0.25)
     """``lm``: largest change of any output in one generation, network units (a trust
     region: 0.25 of the servo range is 45 degrees on 0..180)."""
 
-    input_value: float | None = None
-    """Value of the input neuron; ``None`` draws it uniformly in [0, 1) from the seeded
+    input_value: float | None = _field(None, flag="--input", parse=parse_number, metavar="X",
+                                       example=0.5)
+    """Value of the input neuron; unset, it is drawn uniformly in [0, 1) from the seeded
     generator once at the start (the paper: "a random input is generated")."""
 
-    required_dx_cm: float | None = 4.0
+    required_dx_cm: float | None = _field(4.0, flag="--distance", parse=parse_distance,
+                                          metavar="CM", example=4)
     """``crawl``: required forward displacement per stroke in cm, as the robot measures it;
-    ``None`` (``"max"`` in TOML, ``--distance max``) asks for the most it can do."""
+    ``max`` asks for the most it can do."""
 
-    heading_tolerance_deg: float = 5.0
+    heading_tolerance_deg: float = _field(5.0, flag="--heading-tolerance", parse=parse_number,
+                                          metavar="DEG", example=5)
     """``crawl``: largest heading change per stroke accepted, degrees."""
 
-    turn_deg: float = -4.0
+    turn_deg: float = _field(-4.0, flag="--turn", parse=parse_number, metavar="DEG",
+                             example=-4)
     """``turn``: required heading change per stroke, degrees (counter-clockwise +; the
     simulated robot turns clockwise only, up to about 4.5 degrees a stroke)."""
 
-    init_network: str | None = None
+    init_network: str | None = _field(None, flag="--init-network", metavar="FILE",
+                                      example="runs/sim/network.json")
     """Path of a saved network.json to start from instead of random weights (e.g. one
     trained in the simulator, to go on learning on the real robot). The run directory
     keeps a copy, and its saved config points to that copy."""
 
-    gradient: str = "model"
+    gradient: str = _field("model", flag="--gradient", choices=GRADIENTS, example="model")
     """Physical tasks: how dLoss/dOutputs is estimated from strokes: ``model`` (an online
     forward model of the robot learned from its own strokes), ``fd`` (finite-difference
     probes) or ``spsa`` (one simultaneous-perturbation probe)."""
 
-    probe_step: float = 0.05
+    probe_step: float = _field(0.05, flag="--probe-step", parse=parse_number, example=0.05)
     """Physical tasks: size of a probe stroke's change of the outputs, network units
     (0.05 of the servo range: 9 degrees on 0..180)."""
 
-    explore_strokes: int = 0
+    explore_strokes: int = _field(0, flag="--explore", parse=parse_whole, metavar="N",
+                                  example=16)
     """Physical tasks: exploration strokes spread over the servo box before generation 1
     (each a counted trial); the network then starts from the best of them. Not made when
-    ``init_network`` gives the start."""
+    ``--init-network`` gives the start."""
 
-    patience: int = 20
-    """``crawl`` with ``required_dx_cm = None``: generations without an improvement
-    above the tolerance after which the run has converged."""
+    patience: int = _field(20, flag="--patience", parse=parse_whole, metavar="N", example=20)
+    """``crawl`` with ``--distance max``: generations without an improvement above the
+    tolerance after which the run has converged."""
 
-    trust_region: bool = False
+    trust_region: bool = _field(False, flag="--trust-region", parse=bool, example=True)
     """Go back to the network of the best stroke after a much worse one, halving the step
-    (see ``learn.TrustRegion``); on by default for physical tasks."""
+    (see ``onearm.learner.explore.TrustRegion``); on by default for physical tasks."""
 
-    trust_margin: float = 0.5
+    trust_margin: float = _field(0.5, flag="--trust-margin", parse=parse_number, example=0.5)
     """How much worse than the best (loss units: about cm for ``crawl``) a stroke must be
     for the trust region to go back."""
 
-    robot_config: str | None = None
+    robot_config: str | None = _field(None, flag="--robot-config", metavar="FILE.toml",
+                                      example="examples/pi.toml")
     """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
 
-    emulate: bool = False
+    emulate: bool = _field(False, flag="--emulate", parse=bool, example=True)
     """``pi``: run the whole Pi stack against emulated devices fed by the simulator."""
 
-    def validate(self) -> "RunConfig":
-        """Raise :class:`BadInput` naming the first invalid field and the fix."""
-        _choice("robot", self.robot, ROBOTS)
-        _choice("task", self.task, TASKS)
-        _choice("angle_range", self.angle_range, tuple(PRESETS))
-        _int("hidden", self.hidden, 1, "--hidden 2")
-        _int("max_generations", self.max_generations, 1, "--max-generations 10000")
-        _int("seed", self.seed, 0, "--seed 0")
-        _int("step_every", self.step_every, 1, "step_every = 50")
-        _positive("lr", self.lr, "--lr 0.8")
-        _positive("tolerance", self.tolerance, "--tolerance 1")
-        _positive("heading_tolerance_deg", self.heading_tolerance_deg, "--heading-tolerance 5")
-        _number("decay", self.decay, "decay = 0.01")
-        if not 0 <= self.decay < 1:
-            raise BadInput(f"decay {self.decay!r} is invalid: give a number in [0, 1)")
-        _number("momentum", self.momentum, "momentum = 0.9")
-        if not 0 <= self.momentum < 1:
-            raise BadInput(f"momentum {self.momentum!r} is invalid: give a number in [0, 1)")
-        _number("turn_deg", self.turn_deg, "--turn -3")
-        _positive("max_step", self.max_step, "max_step = 0.25")
-        _int("explore_strokes", self.explore_strokes, 0, "--explore 16")
-        _int("patience", self.patience, 1, "patience = 20")
-        _positive("trust_margin", self.trust_margin, "trust_margin = 0.5")
-        if not isinstance(self.trust_region, bool):
-            raise BadInput(f"trust_region {self.trust_region!r} is invalid: give true or false")
-        _choice("gradient", self.gradient, ("model", "fd", "spsa"))
-        _positive("probe_step", self.probe_step, "--probe-step 0.05")
-        if self.probe_step >= 0.5:
-            raise BadInput(f"probe_step {self.probe_step!r} is invalid: give a number in (0, 0.5)")
+    def validate(self, flags: frozenset[str] | set[str] = frozenset()) -> "RunConfig":
+        """Raise :class:`BadInput` naming the first invalid setting and the fix: as a flag
+        (``--distance``) if its field is in ``flags``, else as a TOML key (``distance``)."""
+        c = _Checker(flags)
+        c.choice("robot", self.robot)
+        c.choice("task", self.task)
+        c.choice("angle_range", self.angle_range)
+        c.whole("hidden", self.hidden, 1)
+        c.whole("max_generations", self.max_generations, 1)
+        c.whole("seed", self.seed, 0)
+        c.whole("step_every", self.step_every, 1)
+        c.positive("lr", self.lr)
+        c.positive("tolerance", self.tolerance)
+        c.positive("heading_tolerance_deg", self.heading_tolerance_deg)
+        c.fraction("decay", self.decay, "[0, 1)", lambda v: 0 <= v < 1)
+        c.fraction("momentum", self.momentum, "[0, 1)", lambda v: 0 <= v < 1)
+        c.number("turn_deg", self.turn_deg)
+        c.positive("max_step", self.max_step)
+        c.whole("explore_strokes", self.explore_strokes, 0)
+        c.whole("patience", self.patience, 1)
+        c.positive("trust_margin", self.trust_margin)
+        c.boolean("trust_region", self.trust_region)
+        c.boolean("emulate", self.emulate)
+        c.choice("gradient", self.gradient)
+        c.positive("probe_step", self.probe_step)
+        c.fraction("probe_step", self.probe_step, "(0, 0.5)", lambda v: v < 0.5)
         if self.input_value is not None:
-            _number("input_value", self.input_value, "--input 0.5")
+            c.number("input_value", self.input_value)
         if self.required_dx_cm is not None:
-            _number("required_dx_cm", self.required_dx_cm, "--distance 4")
-        if (not isinstance(self.target, (list, tuple)) or len(self.target) != 2):
-            raise BadInput(f"target {self.target!r} is invalid: give two angles in degrees, "
-                           "e.g. --target 90 120")
+            c.number("required_dx_cm", self.required_dx_cm)
+        if not isinstance(self.target, (list, tuple)) or len(self.target) != 2:
+            c.fail("target", self.target, "give two angles in degrees")
         for v in self.target:
-            _number("target", v, "--target 90 120")
+            c.number("target", v)
         self.target = [float(v) for v in self.target]
-
-        _choice("optimizer", self.optimizer, tuple(OPTIMIZERS))
-        _choice("schedule", self.schedule, tuple(SCHEDULES))
+        c.choice("optimizer", self.optimizer)
+        c.choice("schedule", self.schedule)
         return self
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], source: str = "config") -> "RunConfig":
+    def from_dict(cls, d: dict[str, Any], source: str = "config",
+                  flags: frozenset[str] | set[str] = frozenset()) -> "RunConfig":
+        """A validated config from settings keyed by TOML key or field name (``distance``
+        or ``required_dx_cm``), the task's defaults filling the rest. ``flags`` are the
+        fields given on the command line: their errors name the flag, others are prefixed
+        with ``source`` (the file)."""
         if not isinstance(d, dict):
             raise BadInput(f"{source}: expected a table of settings")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise BadInput(f"{source}: unknown setting {unknown[0]!r}: valid settings are "
-                           f"{', '.join(sorted(known))}")
-        d = dict(d)
+        d = field_names(d, source)
         if d.get("required_dx_cm") == "max":
             d["required_dx_cm"] = None
         task = d.get("task", "target")
         for k, v in TASK_DEFAULTS.get(task, {}).items():
             d.setdefault(k, v)
         try:
-            return cls(**d).validate()
-        except BadInput as exc:
+            return cls(**d).validate(flags)
+        except _SettingError as exc:
+            if exc.name in flags:
+                raise BadInput(str(exc)) from None
             raise BadInput(f"{source}: {exc}") from None
+
+
+# -- names: fields, flags, TOML keys ------------------------------------------------------
+def flag_of(name: str) -> str:
+    """The command-line flag of field ``name`` (``required_dx_cm`` -> ``--distance``)."""
+    return _FIELDS[name].metadata["flag"]
+
+
+def key_of(name: str) -> str:
+    """The TOML key of field ``name``: its flag without the dashes (``distance``)."""
+    return flag_of(name).lstrip("-").replace("-", "_")
+
+
+def field_names(d: dict[str, Any], source: str) -> dict[str, Any]:
+    """Settings keyed by TOML key (``distance``, ``max-generations``) or field name
+    (``required_dx_cm``) -> keyed by field name. An unknown key, or one setting given
+    twice, is an error naming it and the valid keys."""
+    out: dict[str, Any] = {}
+    spelled: dict[str, str] = {}
+    for k, v in d.items():
+        name = _BY_KEY.get(k.replace("-", "_")) if isinstance(k, str) else None
+        if name is None:
+            raise BadInput(f"{source}: unknown setting {k!r}: valid settings are "
+                           f"{', '.join(sorted(_BY_KEY_NEW))}")
+        if name in out:
+            raise BadInput(f"{source}: {key_of(name)!r} is given twice (as {spelled[name]!r} "
+                           f"and {k!r}): give it once, as {key_of(name)!r}")
+        out[name], spelled[name] = v, k
+    return out
+
+
+@functools.cache
+def field_docs() -> dict[str, str]:
+    """Each field's docstring (the string literal under it in the class body), as plain
+    text on one line: the help of its flag."""
+    tree = ast.parse(inspect.getsource(RunConfig))
+    body = tree.body[0].body
+    docs = {}
+    for node, nxt in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                and isinstance(nxt.value.value, str)):
+            docs[node.target.id] = re.sub(r"``([^`]*)``", r"\1", " ".join(nxt.value.value.split()))
+    return docs
+
+
+def default_text(name: str) -> str:
+    """``default 2; crawl/turn 20``: the field's default and the physical tasks' own."""
+    def show(v):
+        if v is None:
+            return None
+        if isinstance(v, bool):
+            return "on" if v else "off"
+        if isinstance(v, list):
+            return " ".join(f"{x:g}" for x in v)
+        return f"{v:g}" if isinstance(v, float) else str(v)
+
+    f = _FIELDS[name]
+    v = f.default_factory() if f.default is dataclasses.MISSING else f.default
+    base, phys = show(v), show(_PHYSICAL.get(name, v))
+    if base is None:
+        return ""
+    return f"default {base}" + (f"; crawl/turn {phys}" if phys != base else "")
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(RunConfig)}
+_BY_KEY_NEW = {key_of(n): n for n in _FIELDS}
+_BY_KEY = {**{n: n for n in _FIELDS}, **_BY_KEY_NEW}
+
+
+# -- validation ----------------------------------------------------------------------------
+class _SettingError(BadInput):
+    """A setting's value is invalid; ``name`` is its field."""
+
+    def __init__(self, name: str, message: str):
+        super().__init__(message)
+        self.name = name
+
+
+class _Checker:
+    """The checks of :meth:`RunConfig.validate`, naming a setting as the user wrote it."""
+
+    def __init__(self, flags):
+        self.flags = flags
+
+    def _shown(self, name: str) -> str:
+        return flag_of(name) if name in self.flags else key_of(name)
+
+    def _example(self, name: str) -> str:
+        ex = _FIELDS[name].metadata["example"]
+        if name in self.flags:
+            if isinstance(ex, bool):
+                return flag_of(name)
+            vals = ex if isinstance(ex, list) else [ex]
+            return " ".join([flag_of(name)] + [str(v) for v in vals])
+        return f"{key_of(name)} = {json.dumps(ex)}"
+
+    def fail(self, name: str, v: Any, fix: str, word: str = "invalid") -> None:
+        raise _SettingError(name, f"{self._shown(name)} {v!r} is {word}: {fix}, e.g. "
+                            f"{self._example(name)}")
+
+    def number(self, name: str, v: Any) -> None:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(name, v, "give a finite number")
+
+    def positive(self, name: str, v: Any) -> None:
+        self.number(name, v)
+        if v <= 0:
+            self.fail(name, v, "give a number > 0")
+
+    def fraction(self, name: str, v: Any, interval: str, ok: Callable[[float], bool]) -> None:
+        self.number(name, v)
+        if not ok(v):
+            self.fail(name, v, f"give a number in {interval}")
+
+    def whole(self, name: str, v: Any, lo: int) -> None:
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            self.fail(name, v, f"give a whole number >= {lo}")
+
+    def boolean(self, name: str, v: Any) -> None:
+        if not isinstance(v, bool):
+            self.fail(name, v, "give true or false")
+
+    def choice(self, name: str, v: Any) -> None:
+        choices = _FIELDS[name].metadata["choices"]
+        if v not in choices:
+            raise _SettingError(name, f"{self._shown(name)} {v!r} is unknown: use one of "
+                                f"{', '.join(choices)}")
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
@@ -238,25 +435,3 @@ def load_json_config(path: str | Path) -> RunConfig:
     if not isinstance(d, dict) or "config" not in d:
         raise BadInput(f"{str(p)!r} is not an onearm run config")
     return RunConfig.from_dict(d["config"], source=str(p))
-
-
-# -- validation helpers ------------------------------------------------------------------
-def _number(name: str, v: Any, example: str) -> None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise BadInput(f"{name} {v!r} is invalid: give a finite number, e.g. {example}")
-
-
-def _positive(name: str, v: Any, example: str) -> None:
-    _number(name, v, example)
-    if v <= 0:
-        raise BadInput(f"{name} {v!r} is invalid: give a number > 0, e.g. {example}")
-
-
-def _int(name: str, v: Any, lo: int, example: str) -> None:
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise BadInput(f"{name} {v!r} is invalid: give a whole number >= {lo}, e.g. {example}")
-
-
-def _choice(name: str, v: Any, choices: tuple[str, ...]) -> None:
-    if v not in choices:
-        raise BadInput(f"{name} {v!r} is unknown: use one of {', '.join(choices)}")

@@ -7,15 +7,16 @@ Exit codes: 0 trained / done, 1 unexpected error, 2 bad input, 3 not converged,
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 from onearm import __version__
 from onearm.cli.progress import ProgressLine, bar
-from onearm.config import RunConfig, load_toml
+from onearm.cli.options import add_setting_flags, given_settings
+from onearm.config import RunConfig, field_names, load_toml
 from onearm.errors import BadInput, OnearmError
 from onearm.learner.loop import train
 from onearm.reports.run_report import report
@@ -29,65 +30,14 @@ class _Parser(argparse.ArgumentParser):
         raise BadInput(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def _number(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-
-
-def _distance(text: str) -> float | str:
-    return "max" if text == "max" else _number(text)
-
-
-def _whole(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-
-
 def _add_train(sub) -> None:
     p = sub.add_parser("train", help="train the network on a robot, one generation at a time",
                        description="Train the network generation by generation until the "
                        "error is within tolerance. The paper's Case 1: onearm train --hidden 2 "
-                       "--lr 0.8 --tolerance 1 --target 90 120; Case 2: --lr 0.5 --tolerance 5.")
-    p.add_argument("--robot", choices=["kinematic", "sim", "pi"],
-                   help="kinematic (paper's simulation; default for target), sim (MuJoCo; "
-                   "default for crawl/turn), pi (real robot)")
-    p.add_argument("--task", choices=["target", "crawl", "turn"], help="what to learn")
-    p.add_argument("--hidden", type=_whole,
-                   help="hidden neurons H (default 2; crawl/turn 20)")
-    p.add_argument("--lr", type=_number, help="learning rate (default 0.8; crawl/turn 0.03)")
-    p.add_argument("--tolerance", type=_number,
-                   help="error tolerance: degrees for target and turn, cm for crawl "
-                   "(default 1; crawl/turn 0.5)")
-    p.add_argument("--target", type=_number, nargs=2, metavar=("A", "B"),
-                   help="required servo angles in degrees (default 90 120)")
-    p.add_argument("--seed", type=_whole, help="seed of the run's random generator (default 0)")
-    p.add_argument("--max-generations", type=_whole,
-                   help="give up after this many (default 10000; crawl/turn 200)")
-    p.add_argument("--optimizer", help="gd (the paper's, default), momentum, adam, lm")
-    p.add_argument("--schedule", help="learning-rate schedule: constant, exp, step, inverse, bold")
-    p.add_argument("--decay", type=_number, help="decay per generation of exp/inverse schedules")
-    p.add_argument("--angle-range", help="normalization preset: servo (0..180) or paper-tables")
-    p.add_argument("--input", type=_number, dest="input_value",
-                   help="value of the input neuron (default: random, seeded)")
-    p.add_argument("--distance", type=_distance, dest="required_dx_cm",
-                   help="crawl: required forward cm per stroke, or max (default 4)")
-    p.add_argument("--heading-tolerance", type=_number, dest="heading_tolerance_deg",
-                   help="crawl: heading change allowed per stroke, degrees (default 5)")
-    p.add_argument("--turn", type=_number, dest="turn_deg",
-                   help="turn: required heading change per stroke, degrees, CCW + (default -4)")
-    p.add_argument("--init-network", metavar="FILE",
-                   help="start from this saved network.json instead of random weights")
-    p.add_argument("--gradient", help="physical tasks: model (default), fd or spsa")
-    p.add_argument("--probe-step", type=_number, help="physical tasks: probe size, network units")
-    p.add_argument("--explore", type=_whole, dest="explore_strokes",
-                   help="physical tasks: exploration strokes before generation 1 (default 16)")
-    p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML")
-    p.add_argument("--emulate", action="store_true", default=None,
-                   help="pi: run the whole Pi stack against emulated devices")
+                       "--lr 0.8 --tolerance 1 --target 90 120; Case 2: --lr 0.5 --tolerance 5. "
+                       "Every setting can also be given in a TOML file (--config), its key "
+                       "being the flag without the dashes: see examples/train.toml.")
+    add_setting_flags(p)
     p.add_argument("--config", metavar="FILE.toml", help="settings file (flags override it)")
     p.add_argument("--out", metavar="DIR", help="new run directory (default runs/<name>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
@@ -122,23 +72,12 @@ COMMAND_MODULES: tuple[str, ...] = ("onearm.cli.hardware", "onearm.cli.sweep", "
                                      "onearm.cli.reach")
 
 
-TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
-                "max_generations", "optimizer", "schedule", "decay", "angle_range",
-                "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
-                "init_network", "gradient", "probe_step", "explore_strokes", "robot_config",
-                "emulate")
-
-
-def _config_from_args(args) -> Any:
-
-    settings: dict[str, Any] = {}
-    if args.config:
-        settings.update(load_toml(args.config))
-    for name in TRAIN_FIELDS:
-        v = getattr(args, name)
-        if v is not None:
-            settings[name] = list(v) if name == "target" else v
-    return RunConfig.from_dict(settings, source=args.config or "settings")
+def _config_from_args(args) -> RunConfig:
+    """The file's settings (``--config``), overridden by the flags given."""
+    source = args.config or "settings"
+    settings = field_names(load_toml(args.config), source) if args.config else {}
+    flags = given_settings(args, SETTINGS)
+    return RunConfig.from_dict({**settings, **flags}, source=source, flags=set(flags))
 
 
 def _default_out(config) -> Path:
@@ -165,7 +104,7 @@ def _train_progress(line: ProgressLine):
 def _cmd_train(args) -> int:
 
     if args.resume:
-        if args.config or any(getattr(args, n) is not None for n in TRAIN_FIELDS) or args.out:
+        if args.config or given_settings(args, SETTINGS) or args.out:
             raise BadInput("--resume continues a run with its saved config: give no other "
                            "settings with it")
         run_dir, config, resume = Path(args.resume), None, True
@@ -209,6 +148,8 @@ def _cmd_report(args) -> int:
 
 
 COMMANDS = {"train": _cmd_train, "report": _cmd_report}
+#: Every setting of a run: ``train`` has a flag for each.
+SETTINGS = tuple(f.name for f in dataclasses.fields(RunConfig))
 
 
 def main(argv: list[str] | None = None) -> int:

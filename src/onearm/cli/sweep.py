@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from typing import Any
 
+from onearm.cli.options import add_setting_flags, given_settings
 from onearm.cli.progress import ProgressLine
-from onearm.config import load_toml
+from onearm.config import RunConfig, field_names, load_toml
 from onearm.errors import BadInput
 from onearm.studies.grid import AXES, make_grid
 from onearm.studies.report import study_report
@@ -16,29 +18,28 @@ from onearm.studies.run import DEFAULT_BATCH_TRAJECTORIES, DEFAULT_SERIAL_RUNS, 
 from onearm.studies.store import RESULTS
 
 
-# -- CLI ---------------------------------------------------------------------------------------
-def _settings_from_args(args) -> dict[str, Any]:
+#: The settings ``sweep`` has flags for: the grid's axes and every fixed setting but the
+#: start network (each run of a sweep starts from its seed's random weights).
+SWEEP_SETTINGS = tuple(f.name for f in dataclasses.fields(RunConfig) if f.name != "init_network")
 
+
+def _settings_from_args(args) -> dict[str, Any]:
+    """The file's settings (``--config``, its ``[sweep]`` table aside), overridden by the
+    flags given, keyed by field name; ``seeds`` as given, for :func:`make_grid`."""
     settings: dict[str, Any] = {}
     if args.config:
-        settings.update(load_toml(args.config))
-        settings.pop("sweep", None)
-    for a in AXES:
-        flag = "seeds" if a == "seed" else a
-        v = getattr(args, flag, None)
-        if v is not None:
-            if a == "seed":  # the command line's seeds replace the file's, however given
-                settings.pop("seed", None)
-                settings.pop("seeds", None)
-            settings[flag] = v
-    for name in ("max_generations", "angle_range", "step_every", "momentum", "input_value"):
-        v = getattr(args, name)
-        if v is not None:
-            settings[name] = v
-    if args.target is not None:
-        settings["target"] = list(args.target)
+        file = load_toml(args.config)
+        file.pop("sweep", None)
+        seeds = file.pop("seeds", None)
+        settings = field_names(file, args.config)
+        if seeds is not None:
+            settings["seeds"] = seeds
+    given = given_settings(args, SWEEP_SETTINGS)
+    if "seed" in given:  # the command line's seeds replace the file's, however given
+        settings.pop("seed", None)
+        settings["seeds"] = given.pop("seed")
+    settings.update(given)
     return settings
-
 
 
 def _cmd_sweep(args) -> int:
@@ -88,23 +89,7 @@ def add_commands(sub) -> dict[str, Any]:
         "0.1,0.5,1,2,5 --seeds 100 --out studies/paper")
     p.add_argument("--config", metavar="FILE.toml", help="sweep settings (flags override)")
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
-    p.add_argument("--robot", help="robots, e.g. kinematic")
-    p.add_argument("--task", help="tasks, e.g. target")
-    p.add_argument("--hidden", help="hidden sizes, e.g. 1:40")
-    p.add_argument("--lr", help="learning rates, e.g. 0.1:1.0:10 or 0.1,0.5")
-    p.add_argument("--tolerance", help="tolerances (task units, degrees for target)")
-    p.add_argument("--optimizer", help="optimizers, e.g. gd,momentum,adam,lm")
-    p.add_argument("--schedule", help="schedules, e.g. constant,exp,step,inverse,bold")
-    p.add_argument("--decay", help="decays of the exp/inverse schedules")
-    p.add_argument("--seeds", help="seeds: a count N (0..N-1), a range A:B, or a list")
-    p.add_argument("--target", nargs=2, type=float, metavar=("A", "B"),
-                   help="required servo angles in degrees (default 90 120)")
-    p.add_argument("--max-generations", type=int, help="per run (default 10000)")
-    p.add_argument("--angle-range", help="servo (0..180, default) or paper-tables")
-    p.add_argument("--step-every", type=int, help="halving period of the step schedule")
-    p.add_argument("--momentum", type=float, help="momentum coefficient (default 0.9)")
-    p.add_argument("--input", type=float, dest="input_value",
-                   help="value of the input neuron (default: random, seeded)")
+    add_setting_flags(p, SWEEP_SETTINGS, sweep=AXES)
     p.add_argument("--engine", choices=["auto", "batched", "serial"], default="auto",
                    help="auto: vectorized where exact, else one at a time (default)")
     p.add_argument("--workers", type=int, help="local processes (default: all cores)")

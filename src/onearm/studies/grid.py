@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from onearm.config import TASK_DEFAULTS, RunConfig
+from onearm.config import TASK_DEFAULTS, RunConfig, field_names
 from onearm.errors import BadInput
 
 #: Axes of the grid, in the order runs are numbered (the last varies fastest).
@@ -160,15 +159,12 @@ def make_grid(settings: dict[str, Any]) -> Grid:
     task's defaults (``config.TASK_DEFAULTS``) fill the settings not given, as in train."""
 
     settings = dict(settings)
-    if "seeds" in settings:
+    seeds = settings.pop("seeds", None)
+    settings = field_names(settings, "sweep")  # TOML keys (distance) or field names
+    if seeds is not None:
         if "seed" in settings:
             raise BadInput("sweep: give seeds once, as --seeds or seed, not both")
-        settings["seed"] = parse_seeds(settings.pop("seeds"))
-    known = {f.name for f in dataclasses.fields(RunConfig)}
-    unknown = sorted(set(settings) - known)
-    if unknown:
-        raise BadInput(f"sweep: unknown setting {unknown[0]!r}: valid settings are "
-                       f"{', '.join(sorted(known | {'seeds'}))}")
+        settings["seed"] = parse_seeds(seeds)
     tasks = parse_axis("task", settings["task"]) if "task" in settings else ["target"]
     if len(set(tasks)) > 1 and any(TASK_DEFAULTS.get(t) for t in tasks):
         raise BadInput("sweep: give one physical task per sweep (their defaults differ): "
