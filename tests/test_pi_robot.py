@@ -11,7 +11,7 @@ import pytest
 
 from onearm.errors import BadInput, HardwareError
 from onearm.hardware.fakes import EmulatedClock, FakeMPU6050Bus, FakePWMTree, G, at_rest
-from onearm.hardware.servo import load_servo_configs
+from onearm.robots.pi.config import load_robot_config
 from onearm.robots.base import Robot
 from onearm.robots.pi.robot import PiRobot, Terminated
 
@@ -24,7 +24,7 @@ def emulated_pi_robot(*args, **kwargs):
     return make(*args, **kwargs)
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "pi.toml"
-REST_DEG = [c.rest_deg for c in load_servo_configs(EXAMPLE)]
+REST_DEG = [c.rest_deg for c in load_robot_config(EXAMPLE).servos]
 REST_US = tuple(500 + 2000 * a / 180 for a in REST_DEG)
 
 

@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 from onearm.errors import BadInput
 from onearm.hardware.fakes import EmulatedClock, FakePWMTree
 from onearm.hardware.pwm import SysfsPWM
-from onearm.hardware.servo import Servo, ServoConfig, load_servo_configs, move_together
+from onearm.hardware.servo import Servo, ServoConfig, move_together
+from onearm.robots.pi.config import load_robot_config
 
 CFG = ServoConfig(pulse_us_at_0=550, pulse_us_at_180=2450, min_deg=20, max_deg=150,
                   rest_deg=90, max_speed_dps=600)
@@ -129,7 +130,7 @@ def test_config_validation(kw, match):
 def test_example_config_loads():
     from pathlib import Path
 
-    sh, el = load_servo_configs(Path(__file__).parents[1] / "examples" / "pi.toml")
+    sh, el = load_robot_config(Path(__file__).parents[1] / "examples" / "pi.toml").servos
     assert (sh.channel, el.channel) == (0, 1)
     assert sh.min_deg <= sh.rest_deg <= sh.max_deg and el.min_deg <= el.rest_deg <= el.max_deg
 
@@ -138,7 +139,7 @@ def test_config_unknown_field_and_missing_table(tmp_path):
     p = tmp_path / "c.toml"
     p.write_text("[servo.shoulder]\nchanel = 0\n[servo.elbow]\n")
     with pytest.raises(BadInput, match="chanel"):
-        load_servo_configs(p)
+        load_robot_config(p)
     p.write_text("[servo.shoulder]\n")
     with pytest.raises(BadInput, match=r"\[servo.elbow\]"):
-        load_servo_configs(p)
+        load_robot_config(p)

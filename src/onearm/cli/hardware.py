@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from typing import Callable
 
-from onearm.config import load_toml
 from onearm.errors import BadInput
 from onearm.hardware.calibration import (
     calibrate_imu,
@@ -14,6 +13,7 @@ from onearm.hardware.calibration import (
     test_stroke,
 )
 from onearm.hardware.check import check_hardware
+from onearm.robots.pi.config import load_robot_config
 from onearm.robots.pi.robot import PiRobot
 
 
@@ -38,17 +38,9 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
 
 
 def _imu_address(path: str | None) -> tuple[int, int]:
-    if not path:
-        return 1, 0x68
-
-    imu = load_toml(path).get("imu", {})
-    try:
-        addr = imu.get("address", 0x68)
-        return int(imu.get("bus", 1)), int(addr, 0) if isinstance(addr, str) else int(addr)
-    except (TypeError, ValueError):
-        raise BadInput(f"{path}: [imu] bus {imu.get('bus')!r} or address "
-                       f"{imu.get('address')!r} is invalid: give e.g. bus = 1, address = 0x68"
-                       ) from None
+    """The I2C bus and MPU6050 address of the robot TOML (the whole file is checked)."""
+    imu = load_robot_config(path, servos_required=False).imu
+    return imu.bus, imu.address
 
 
 def _check(args) -> int:

@@ -14,9 +14,7 @@ before the first move); a non-number raises :class:`~onearm.errors.BadInput`.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields
-from pathlib import Path
 from typing import Any, Sequence
 
 from onearm.errors import BadInput
@@ -95,36 +93,6 @@ class ServoConfig:
         a, b = self.pulse_us(self.min_deg), self.pulse_us(self.max_deg)
         return min(a, b), max(a, b)
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any], name: str = "servo") -> "ServoConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise BadInput(f"[servo.{name}] has unknown field(s) {', '.join(sorted(unknown))}:"
-                           f" use {', '.join(sorted(known))}")
-        return cls(**d)
-
-
-def load_servo_configs(path: str | Path) -> list[ServoConfig]:
-    """Read ``[servo.shoulder]`` and ``[servo.elbow]`` from a TOML file, in that order."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise BadInput(f"config {path} not found: give a path like examples/pi.toml") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise BadInput(f"config {path} is not valid TOML: {exc}") from None
-    return servo_configs_from(data)
-
-
-def servo_configs_from(data: dict[str, Any]) -> list[ServoConfig]:
-    servos = data.get("servo", {})
-    out = []
-    for name in ("shoulder", "elbow"):
-        if name not in servos:
-            raise BadInput(f"config has no [servo.{name}] table: add one (see "
-                           "examples/pi.toml)")
-        out.append(ServoConfig.from_dict(servos[name], name))
-    return out
 
 
 def _as_angle(angle_deg: Any, who: str) -> float:

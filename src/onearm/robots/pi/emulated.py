@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,9 +13,10 @@ from onearm.hardware.fakes import (
     FakePWMTree,
     StreamSource,
 )
-from onearm.hardware.servo import Servo, servo_configs_from
+from onearm.hardware.servo import Servo, ServoConfig
 from onearm.robots.base import NAN
-from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
+from onearm.robots.pi.build import make_imu, make_outputs
+from onearm.robots.pi.config import SERVOS, PwmConfig, load_robot_config
 from onearm.robots.pi.robot import PiRobot
 from onearm.sensing.mpu6050_model import MPU6050Model
 from onearm.sensing.mpu6050_spec import MPU6050Config
@@ -84,35 +86,32 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
     from onearm.robots.sim.physics import SimPhysics
 
     physics = SimPhysics(xml_path)
-    data = _load(config) if config is not None else {}
-    if "servo" not in data:
+    rc = load_robot_config(config, servos_required=False)
+    if rc.servos is None:
         lo, hi = physics.limits_deg[:, 0], physics.limits_deg[:, 1]
-        data = dict(data, servo={
-            name: {"channel": i, "pulse_us_at_0": EMULATED_PULSE_US[0],
-                   "pulse_us_at_180": EMULATED_PULSE_US[1], "min_deg": float(lo[i]),
-                   "max_deg": float(hi[i]), "rest_deg": float(physics.home_deg[i]),
-                   "max_speed_dps": physics.servo_speed_dps}
-            for i, name in enumerate(("shoulder", "elbow"))})
-    cfgs = servo_configs_from(data)
-    imu_cfg = {k: v for k, v in data.get("imu", {}).items() if k != "bus"}
-    rate = float(imu_cfg.get("sample_rate_hz", 200.0))
+        rc = dataclasses.replace(rc, servos=tuple(
+            ServoConfig(channel=i, pulse_us_at_0=EMULATED_PULSE_US[0],
+                        pulse_us_at_180=EMULATED_PULSE_US[1], min_deg=float(lo[i]),
+                        max_deg=float(hi[i]), rest_deg=float(physics.home_deg[i]),
+                        max_speed_dps=physics.servo_speed_dps)
+            for i in range(len(SERVOS))))
+    cfgs = rc.servos
     rng = np.random.default_rng(seed)
-    model = MPU6050Model(rng, MPU6050Config(sample_hz=rate))
+    model = MPU6050Model(rng, MPU6050Config(sample_hz=rc.imu.sample_rate_hz))
     tree = FakePWMTree(pwm_root)
     source = StreamSource()
     world = EmulatedWorld(physics, tree, source, [c.channel for c in cfgs],
                           accel_bias_mps2=model.accel_bias_ms2)
-    addr = imu_cfg.get("address", 0x68)
-    bus = FakeMPU6050Bus(source, address=int(addr, 0) if isinstance(addr, str) else int(addr),
+    bus = FakeMPU6050Bus(source, address=rc.imu.address,
                          accel_noise_mps2=model.accel_sigma_ms2,
                          gyro_noise_rads=model.gyro_sigma_rads,
                          gyro_bias_rads=model.gyro_bias_rads, rng=rng)
     clock = EmulatedClock()
     # pins first (what the servos are told), then physics, then the sensor sampling it
     clock.listeners += [tree.service, world, bus.advance_to]
-    outputs = make_outputs({"backend": "sysfs"}, cfgs, clock, pwm_root=tree.root)
-    servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, cfgs, ("shoulder", "elbow"))]
-    imu = make_imu(bus, imu_cfg, clock)
+    outputs = make_outputs(PwmConfig(), cfgs, clock, pwm_root=tree.root)  # the fake sysfs tree
+    servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, cfgs, SERVOS)]
+    imu = make_imu(bus, rc.imu, clock)
     if bus_faults is not None:
         bus_faults(bus)
 
@@ -122,7 +121,7 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
         tree.service(clock.now())  # record the final (released) pulses
         tree.cleanup()
 
-    robot = cls(servos, imu, clock, gait=make_gait(data), truth=world.pose,
+    robot = cls(servos, imu, clock, gait=rc.stroke, truth=world.pose,
                 on_close=close_all)
     robot.devices = {"tree": tree, "bus": bus, "world": world, "clock": clock}
     return robot

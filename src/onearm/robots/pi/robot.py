@@ -28,11 +28,12 @@ import numpy as np
 from onearm.errors import BadInput, HardwareError, require
 from onearm.hardware import SystemClock
 from onearm.hardware.mpu6050 import MPU6050
-from onearm.hardware.servo import Servo, move_together, servo_configs_from
+from onearm.hardware.servo import Servo, move_together
 from onearm.robots import stroke as gaits
 from onearm.robots.base import NAN, Outcome
 from onearm.robots.pose import relative
-from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
+from onearm.robots.pi.build import make_imu, make_outputs
+from onearm.robots.pi.config import SERVOS, RobotConfig, load_robot_config
 from onearm.sensing.estimate import Estimate, estimate_stroke
 from onearm.sensing.mpu6050_spec import MPU6050Config
 from onearm.sensing.still import StillRule
@@ -81,22 +82,20 @@ class PiRobot:
     # --- building --------------------------------------------------------------------
 
     @classmethod
-    def from_config(cls, config: str | Path | dict[str, Any], *, bus=None,
+    def from_config(cls, config: str | Path | dict[str, Any] | RobotConfig, *, bus=None,
                     pwm_root: str | None = None, clock=None) -> "PiRobot":
-        """The real robot from a TOML file (see ``examples/pi.toml``) or its dict.
+        """The real robot from a TOML file (see ``examples/pi.toml``), its dict or its
+        checked :class:`~onearm.robots.pi.config.RobotConfig`.
 
         ``bus`` defaults to ``smbus2.SMBus(imu.bus)``; ``pwm_root`` overrides
         ``[pwm] root``.
         """
-        data = _load(config)
+        rc = load_robot_config(config)
         clock = clock or SystemClock()
-        cfgs = servo_configs_from(data)
-        pwm = dict(data.get("pwm", {}))
-        imu_cfg = dict(data.get("imu", {}))
         closers: list[Callable[[], None]] = []
         if bus is None:
             smbus2 = require("smbus2", "pi")
-            n = int(imu_cfg.get("bus", 1))
+            n = rc.imu.bus
             try:
                 bus = smbus2.SMBus(n)
             except OSError as exc:
@@ -104,10 +103,10 @@ class PiRobot:
                                     "run onearm check for the fix") from None
             closers.append(bus.close)
         try:
-            outputs = make_outputs(pwm, cfgs, clock, pwm_root=pwm_root, closers=closers)
-            servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, cfgs,
-                                                               ("shoulder", "elbow"))]
-            imu = make_imu(bus, imu_cfg, clock)
+            outputs = make_outputs(rc.pwm, rc.servos, clock, pwm_root=pwm_root,
+                                   closers=closers)
+            servos = [Servo(o, c, clock, n) for o, c, n in zip(outputs, rc.servos, SERVOS)]
+            imu = make_imu(bus, rc.imu, clock)
         except BaseException:
             for c in reversed(closers):
                 c()
@@ -119,7 +118,7 @@ class PiRobot:
             for c in reversed(closers):
                 c()
 
-        return cls(servos, imu, clock, gait=make_gait(data), on_close=close_all)
+        return cls(servos, imu, clock, gait=rc.stroke, on_close=close_all)
 
     # --- the stroke ------------------------------------------------------------------
 
