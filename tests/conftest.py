@@ -1,3 +1,12 @@
+"""Shared helpers and markers.
+
+``@pytest.mark.needs("mujoco", "sim")``: the test needs the optional module; where it is
+not installed (the Pi's ``onearm[pi,test]``) the test is skipped with the extra that
+brings it. A whole file: ``pytestmark = pytest.mark.needs(...)``. Looked up without
+importing the module, so collection stays cheap and the Pi install never loads MuJoCo.
+"""
+
+import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -31,10 +40,19 @@ def _on_a_pi() -> bool:
         return False
 
 
+def installed(module: str) -> bool:
+    """Whether the optional ``module`` can be imported (without importing it)."""
+    return importlib.util.find_spec(module) is not None
+
+
 def pytest_collection_modifyitems(config, items):
-    if _on_a_pi():
-        return
-    skip = pytest.mark.skip(reason="needs a Raspberry Pi with the robot attached")
+    on_pi = _on_a_pi()
+    skip_pi = pytest.mark.skip(reason="needs a Raspberry Pi with the robot attached")
     for item in items:
-        if "pi" in item.keywords:
-            item.add_marker(skip)
+        if "pi" in item.keywords and not on_pi:
+            item.add_marker(skip_pi)
+        for m in item.iter_markers("needs"):
+            module, extra = m.args
+            if not installed(module):
+                item.add_marker(pytest.mark.skip(
+                    reason=f"needs {module}: pip install 'onearm[{extra}]'"))

@@ -10,8 +10,8 @@ import pytest
 pytest.importorskip("matplotlib")
 PIL = pytest.importorskip("PIL.Image")
 
-import onearm.cli.main as cli
-from onearm.reports import animate as A
+import onearm.cli.main as cli  # noqa: E402
+from onearm.reports import animate as A  # noqa: E402
 
 COLUMNS = ["generation", "servo1_deg", "servo2_deg", "error_dx_cm", "error_heading_deg", "loss",
            "dx_cm", "true_dx_cm"]

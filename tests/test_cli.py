@@ -21,6 +21,7 @@ def snapshot(folder):
     return {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
 
 
+@pytest.mark.needs("matplotlib", "plots")
 def test_case1_and_case2_train_and_report(tmp_path, capsys):
     code, out, _ = run(capsys, *CASE1, "--angle-range", "paper-tables", "--out", str(tmp_path / "c1"))
     assert code == 0 and "trained in" in out
@@ -135,7 +136,6 @@ def test_saved_config_alone_reproduces_the_run(tmp_path, capsys):
         lines.append(f"{k} = {json.dumps(v)}")
     (tmp_path / "c.toml").write_text("\n".join(lines) + "\n")
     assert run(capsys, "train", "--config", str(tmp_path / "c.toml"), "--out", str(tmp_path / "b"))[0] == 0
-    strip = lambda p: [l.rsplit(",", 3)[0] for l in p.read_text().splitlines()]
     a = (tmp_path / "a" / "networks.jsonl").read_text()
     assert a == (tmp_path / "b" / "networks.jsonl").read_text()
 

@@ -6,7 +6,7 @@ import pytest
 from onearm.cli.main import main
 from onearm.learner.runlog import read_rows
 
-pytest.importorskip("mujoco")
+sim = pytest.mark.needs("mujoco", "sim")
 
 
 def run(capsys, *argv):
@@ -15,6 +15,7 @@ def run(capsys, *argv):
     return code, out, err
 
 
+@sim
 def test_sim_crawl_with_defaults_then_report(tmp_path, capsys):
     code, out, err = run(capsys, "train", "--task", "crawl", "--out", str(tmp_path / "r"))
     assert code == 0, err
@@ -23,6 +24,7 @@ def test_sim_crawl_with_defaults_then_report(tmp_path, capsys):
     assert (tmp_path / "r" / "report" / "evolution.png").exists()
 
 
+@sim
 def test_pi_emulated_learns_through_the_device_layer(tmp_path, capsys):
     code, out, err = run(capsys, "train", "--robot", "pi", "--emulate", "--task", "crawl",
                          "--out", str(tmp_path / "r"))
@@ -51,6 +53,7 @@ def test_bad_crawl_settings(tmp_path, capsys, flag, value, fragment):
     assert code == 2 and fragment in err
 
 
+@sim
 def test_calibrate_in_emulation(capsys):
     code, out, _ = run(capsys, "calibrate", "--emulate", "--yes")
     assert code == 0 and "gyro bias" in out and "estimated dx" in out
@@ -73,11 +76,13 @@ def test_real_pi_without_i2c_is_a_one_line_hardware_error(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@sim
 def test_turn_with_defaults_converges(tmp_path, capsys):
     code, out, err = run(capsys, "train", "--task", "turn", "--quiet", "--out", str(tmp_path / "t"))
     assert code == 0, out + err
 
 
+@sim
 def test_init_network_is_the_start_of_a_crawl_run(tmp_path, capsys):
     import json
 

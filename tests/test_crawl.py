@@ -143,8 +143,8 @@ def test_crawl_on_a_known_response_converges_and_counts_every_stroke(tmp_path):
 def test_crawl_as_far_as_possible_climbs_to_the_peak(tmp_path):
     robot = AnalyticRobot(noise=0.05)
     task = Crawl(None, 0.1, 2.0)
-    res = train(crawl_config(required_dx_cm="max", max_generations=80), tmp_path / "r",
-                parts=(AMAP, robot, task))
+    train(crawl_config(required_dx_cm="max", max_generations=80), tmp_path / "r",
+          parts=(AMAP, robot, task))
     rows = read_rows(tmp_path / "r")
     best = max(float(r["true_dx_cm"]) for r in rows)
     assert best > 3.6  # the peak is 4.0 cm
@@ -207,15 +207,16 @@ def _sim_parts(cfg, hide_truth=False):
     return amap, robot, make_task(cfg, amap, robot)
 
 
-pytest.importorskip("mujoco")
+sim = pytest.mark.needs("mujoco", "sim")
 
 
+@sim
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sim_learns_to_crawl_from_the_imu_alone(tmp_path, seed):
     cfg = crawl_config(seed=seed)
     res = train(cfg, tmp_path / "a", parts=_sim_parts(cfg))
     assert res.status == "converged" and res.trials <= 150
-    blind = train(cfg, tmp_path / "b", parts=_sim_parts(cfg, hide_truth=True))
+    train(cfg, tmp_path / "b", parts=_sim_parts(cfg, hide_truth=True))
     # the same run with the ground truth hidden: the learner never used it
     a = read_rows(tmp_path / "a")
     b = read_rows(tmp_path / "b")
@@ -224,9 +225,10 @@ def test_sim_learns_to_crawl_from_the_imu_alone(tmp_path, seed):
     assert float(a[-1]["true_dx_cm"]) > 1.5  # it really crawls forward
 
 
+@sim
 def test_sim_run_resumes_exactly(tmp_path):
     cfg = crawl_config(seed=3, max_generations=12, tolerance=1e-9)  # runs all 12
-    full = train(cfg, tmp_path / "full")
+    train(cfg, tmp_path / "full")
     short = dataclasses.replace(cfg, max_generations=5)
     train(short, tmp_path / "part")
     # continue the short run as if it had been killed after generation 5

@@ -79,8 +79,8 @@ def test_rejects_too_short_input():
         estimate_stroke(np.zeros((10, 3)), np.zeros((10, 3)), FS, REST, REST)
 
 
+@pytest.mark.needs("mujoco", "sim")
 def test_simulated_good_stroke_within_stated_error():
-    pytest.importorskip("mujoco")
     from onearm.robots.sim.robot import SimRobot
 
     r = SimRobot(seed=0, trace=False)

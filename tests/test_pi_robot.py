@@ -154,15 +154,17 @@ def test_pi_modules_import_without_mujoco():
 
 # --- emulation: the MuJoCo world behind the fake devices ------------------------------
 
-mujoco = pytest.importorskip("mujoco")
+sim = pytest.mark.needs("mujoco", "sim")
 
 
+@sim
 def test_example_rest_pose_is_the_simulators_home():
     from onearm.robots.sim.physics import SimPhysics
 
     assert REST_DEG == pytest.approx(SimPhysics().home_deg.tolist(), abs=1e-6)
 
 
+@sim
 def test_emulated_stroke_matches_the_simulator():
     from onearm.robots.sim.robot import SimRobot
 
@@ -177,6 +179,7 @@ def test_emulated_stroke_matches_the_simulator():
     robot.close()
 
 
+@sim
 def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
     robot = emulated_pi_robot(seed=1, pwm_root=tmp_path)
     tree, bus, clock = (robot.devices[k] for k in ("tree", "bus", "clock"))
@@ -189,6 +192,7 @@ def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
     robot.close()
 
 
+@sim
 def test_emulated_stroke_ends_still_by_the_simulators_rule():
     from onearm.sensing.still import StillRule
 
@@ -210,8 +214,8 @@ def test_emulated_stroke_ends_still_by_the_simulators_rule():
 
 # --- a fault in the middle of training, then --resume -------------------------------
 
+@sim
 def test_fault_during_training_stops_safely_and_the_run_resumes(tmp_path):
-    pytest.importorskip("mujoco")
     from onearm.config import RunConfig
     from onearm.factory import make_angle_map, make_task
     from onearm.learner.loop import train

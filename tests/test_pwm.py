@@ -110,8 +110,8 @@ def test_pca9685_bad_args():
         PCA9685(FakePCA9685Bus(address=0x40), address=0x41, sleep=lambda s: None)
 
 
+@pytest.mark.needs("gpiozero", "gpio")
 def test_gpiozero_backend_duty():
-    gz = pytest.importorskip("gpiozero")
     from gpiozero.pins.mock import MockFactory, MockPWMPin
 
     from onearm.hardware.pwm import GpiozeroPWM

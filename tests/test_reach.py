@@ -43,6 +43,7 @@ def test_straight_ahead_is_only_crawling():
     assert seq == ["crawl"] * 10 and d < 3
 
 
+@pytest.mark.slow
 def test_goal_to_the_right_turns_then_crawls_and_is_reached(tmp_path):
     r = reach(StrokeRobot(noise=0.05), (40.0, -25.0), 3.0, CRAWL, TURN, tmp_path / "r", 200, {})
     assert r["status"] == "reached" and r["true_distance_cm"] < 3.5
@@ -51,6 +52,7 @@ def test_goal_to_the_right_turns_then_crawls_and_is_reached(tmp_path):
     assert json.loads((tmp_path / "r" / "result.json").read_text())["status"] == "reached"
 
 
+@pytest.mark.slow
 def test_goal_to_the_left_of_a_right_turning_robot_goes_round(tmp_path):
     r = reach(StrokeRobot(), (10.0, 20.0), 3.0, CRAWL, TURN, tmp_path / "r", 300, {})
     assert r["status"] == "reached" and r["strokes"] > 60  # a loop of the turning circle
@@ -75,9 +77,10 @@ def test_records_are_never_overwritten(tmp_path):
         reach(StrokeRobot(), (10.0, 0.0), 3.0, CRAWL, TURN, tmp_path / "r", 10, {})
 
 
-pytest.importorskip("mujoco")
+sim = pytest.mark.needs("mujoco", "sim")
 
 
+@sim
 def test_cli_reach_with_learned_sim_strokes(tmp_path, capsys):
     assert main(["train", "--task", "crawl", "--quiet", "--out", str(tmp_path / "c")]) == 0
     assert main(["train", "--task", "turn", "--turn", "-4", "--quiet",
@@ -90,6 +93,7 @@ def test_cli_reach_with_learned_sim_strokes(tmp_path, capsys):
     assert r["true_distance_cm"] < 5  # the IMU's dead reckoning drifts a little
 
 
+@sim
 def test_cli_reach_refuses_a_run_of_the_wrong_task(tmp_path, capsys):
     assert main(["train", "--quiet", "--out", str(tmp_path / "k")]) == 0  # target task
     code = main(["reach", "--goal", "30", "0", "--crawl", str(tmp_path / "k"),

@@ -49,6 +49,7 @@ def kill_after(run_dir, min_rows):
     assert proc.returncode == -signal.SIGKILL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("min_rows", [3, 40, 200])
 def test_kill_9_then_resume_equals_uninterrupted_run(tmp_path, reference, min_rows):
     d = tmp_path / "run"

@@ -63,8 +63,8 @@ def test_check_calibrate_and_train_use_the_loader(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.needs("mujoco", "sim")
 def test_emulation_uses_the_loader(tmp_path):
-    pytest.importorskip("mujoco", reason="the emulation's world is the simulator")
     from onearm.robots.pi.emulated import emulated_pi_robot
 
     p = _with(tmp_path, "sample_rate_hz = 200.0", "sample_rate = 200.0")

@@ -80,8 +80,8 @@ def test_new_flags_reach_the_config(tmp_path, capsys):
     assert (saved["optimizer"], saved["momentum"], saved["trust_region"]) == ("momentum", 0.5, False)
 
 
+@pytest.mark.needs("mujoco", "sim")
 def test_example_training_toml_loads_and_trains(tmp_path, capsys):
-    pytest.importorskip("mujoco", reason="the example trains in the simulator")
     example = ROOT / "examples" / "train.toml"
     cfg = RunConfig.from_dict(load_toml(example), source=str(example))
     assert (cfg.robot, cfg.task, cfg.required_dx_cm, cfg.explore_strokes) == ("sim", "crawl", 4.0, 16)
@@ -93,6 +93,7 @@ def test_example_training_toml_loads_and_trains(tmp_path, capsys):
     assert (tmp_path / "r" / "generations.csv").read_text().count("\n") >= 2
 
 
+@pytest.mark.needs("pyarrow", "study")
 def test_sweep_flags_and_toml_keys(tmp_path, capsys):
     (tmp_path / "s.toml").write_text("hidden = '1:2'\nmax-generations = 50\ninput = 0.3\n"
                                      "seeds = 2\n")

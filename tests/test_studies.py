@@ -11,6 +11,8 @@ def sweep_commands(monkeypatch):
     monkeypatch.setattr(onearm.cli.main, "COMMAND_MODULES", ("onearm.cli.sweep",))
 
 
+@pytest.mark.needs("pyarrow", "study")
+@pytest.mark.needs("matplotlib", "study")
 def test_report_from_a_results_table(tmp_path, capsys):
     res = tmp_path / "s"
     assert main(["sweep", "--hidden", "1:4", "--lr", "0.3,0.9", "--tolerance", "1,5",
@@ -28,6 +30,7 @@ def test_report_from_a_results_table(tmp_path, capsys):
     assert "| momentum | bold |" in md and "cap H" in md
 
 
+@pytest.mark.needs("pyarrow", "study")
 def test_report_of_missing_results_is_exit_2(tmp_path, capsys):
     assert main(["study-report", str(tmp_path / "nothing"), "--out", str(tmp_path / "r")]) == 2
     assert "do not exist" in capsys.readouterr().err

@@ -34,7 +34,19 @@ def run(capsys, *argv):
 
 
 def rows(path):
-    return read_results(path).to_pandas().sort_values("run").reset_index(drop=True)
+    """The results table as columns (lists), sorted by run."""
+    return read_results(path).sort_by("run").to_pydict()
+
+
+def same(a, b, cols=SAME):
+    """Columns equal value by value (NaN equal to NaN)."""
+    def key(v):
+        return "nan" if isinstance(v, float) and v != v else v
+
+    return all([key(v) for v in a[c]] == [key(v) for v in b[c]] for c in cols)
+
+
+parquet = pytest.mark.needs("pyarrow", "study")
 
 
 # -- grids -------------------------------------------------------------------------------
@@ -73,27 +85,31 @@ def test_example_toml_is_the_papers_study():
 
 
 # -- the table -------------------------------------------------------------------------
-def test_sweep_table_read_by_pandas_and_polars(tmp_path, capsys):
-    import pandas as pd
-    import polars as pl
+@parquet
+def test_sweep_table_read_by_pyarrow(tmp_path, capsys):
+    import pyarrow.dataset as ds
+    import pyarrow.parquet as pq
 
     out = tmp_path / "s"
     code, stdout, _ = run(capsys, "sweep", *SMALL, "--out", out, "--workers", "1")
     assert code == 0 and f"{N_SMALL} runs" in stdout
-    p = pd.read_parquet(out / "results.parquet")
-    q = pl.read_parquet(out / "results.parquet")
-    assert len(p) == len(q) == N_SMALL
+    p = pq.read_table(out / "results.parquet").to_pydict()
+    assert len(p["run"]) == N_SMALL
     assert sorted(p["run"]) == list(range(N_SMALL))
     assert set(p["hidden"]) == {1, 2, 3} and set(p["tolerance"]) == {1.0, 5.0}
-    assert p["converged"].all() and (p["engine"] == "batched").all()
-    # the unfinished-sweep form reads too: pandas on the parts folder, polars on a glob
-    assert len(pd.read_parquet(out / "parts")) == N_SMALL
-    assert len(pl.read_parquet(str(out / "parts" / "*.parquet"))) == N_SMALL
+    assert all(p["converged"]) and set(p["engine"]) == {"batched"}
+    # the unfinished-sweep form reads too: a dataset of the parts folder, or a glob of it
+    assert ds.dataset(out / "parts", format="parquet").count_rows() == N_SMALL
+    assert sum(pq.read_metadata(f).num_rows for f in (out / "parts").glob("*.parquet")) == N_SMALL
     # looser tolerance never takes longer, on the same trajectory
-    w = p.pivot_table(index=["hidden", "lr", "seed"], columns="tolerance", values="generations")
-    assert (w[5.0] <= w[1.0]).all()
+    w = {}
+    for h, lr, seed, tol, g in zip(p["hidden"], p["lr"], p["seed"], p["tolerance"],
+                                   p["generations"]):
+        w.setdefault((h, lr, seed), {})[tol] = g
+    assert all(v[5.0] <= v[1.0] for v in w.values())
 
 
+@parquet
 def test_serial_route_equals_batched(tmp_path, capsys):
     argv = ["--hidden", "2,7", "--lr", "0.5", "--tolerance", "1,5", "--seeds", "2",
             "--max-generations", "200"]
@@ -102,10 +118,11 @@ def test_serial_route_equals_batched(tmp_path, capsys):
                      "--workers", "2", "--serial-chunk", "3")
     assert code == 0
     b, s = rows(tmp_path / "b"), rows(tmp_path / "s")
-    assert (s["engine"] == "serial").all() and (b["engine"] == "batched").all()
-    assert b[SAME].equals(s[SAME])
+    assert set(s["engine"]) == {"serial"} and set(b["engine"]) == {"batched"}
+    assert same(b, s)
 
 
+@parquet
 def test_lm_falls_back_to_one_at_a_time(tmp_path, capsys):
     code, _, _ = run(capsys, "sweep", "--optimizer", "gd,lm", "--hidden", "3", "--lr", "0.5",
                      "--tolerance", "2", "--seeds", "2", "--max-generations", "100",
@@ -119,6 +136,7 @@ def test_lm_falls_back_to_one_at_a_time(tmp_path, capsys):
 
 
 # -- resuming ---------------------------------------------------------------------------
+@parquet
 def test_rerun_does_nothing_and_other_grid_is_refused(tmp_path, capsys):
     out = tmp_path / "s"
     assert run(capsys, "sweep", *SMALL, "--out", out, "--workers", "1")[0] == 0
@@ -131,6 +149,8 @@ def test_rerun_does_nothing_and_other_grid_is_refused(tmp_path, capsys):
     assert "holds a different sweep (seed was [0, 1, 2], now [0, 1, 2, 3])" in err
 
 
+@pytest.mark.slow
+@parquet
 def test_kill_9_keeps_finished_chunks_and_rerun_does_only_the_rest(tmp_path, capsys):
     out = tmp_path / "s"
     # one run per chunk through learn.train: slow enough to be killed mid-sweep
@@ -163,18 +183,23 @@ def test_kill_9_keeps_finished_chunks_and_rerun_does_only_the_rest(tmp_path, cap
     # and equal to the same grid run without interruption (vectorized, too)
     assert run(capsys, *argv[:-10], "--max-generations", "300", "--out", tmp_path / "u",
                "--workers", "1")[0] == 0
-    assert resumed[SAME].equals(rows(tmp_path / "u")[SAME])
+    assert same(resumed, rows(tmp_path / "u"))
 
 
 # -- Ray ------------------------------------------------------------------------------------
+@parquet
 def test_ray_missing_names_the_extra(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     code, _, err = run(capsys, "sweep", *SMALL, "--out", tmp_path / "r", "--ray", "auto")
     assert code == 2 and "pip install 'onearm[ray]'" in err
 
 
+@pytest.mark.slow
+@parquet
+@pytest.mark.needs("ray", "ray")
 def test_ray_sweep_equals_local_sweep(tmp_path, capsys):
-    ray = pytest.importorskip("ray")
+    import ray
+
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         code, _, _ = run(capsys, "sweep", *SMALL, "--out", tmp_path / "r", "--ray", "auto",
@@ -184,4 +209,4 @@ def test_ray_sweep_equals_local_sweep(tmp_path, capsys):
         ray.shutdown()
     assert run(capsys, "sweep", *SMALL, "--out", tmp_path / "l", "--workers", "1",
                "--batch", "2")[0] == 0
-    assert rows(tmp_path / "r")[SAME].equals(rows(tmp_path / "l")[SAME])
+    assert same(rows(tmp_path / "r"), rows(tmp_path / "l"))

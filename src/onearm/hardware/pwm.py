@@ -285,7 +285,7 @@ class GpiozeroPWM(_Closing):
 
     def __init__(self, pin: int, pin_factory=None, period_ns: int = PERIOD_NS):
 
-        gpiozero = require("gpiozero", "pi")
+        gpiozero = require("gpiozero", "gpio")
         self.period_ns = _check_int(period_ns, "PWM period", 1_000_000, 100_000_000,
                                     "give nanoseconds, 20000000 for 50 Hz servos")
         self._dev = gpiozero.PWMOutputDevice(pin, frequency=1e9 / period_ns,

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from onearm.errors import BadInput
+from onearm.errors import BadInput, require
 from onearm.sensing.mpu6050_spec import G
 
 
@@ -71,8 +71,7 @@ def _rotations(gyro_rads: np.ndarray, dt: float) -> np.ndarray:
 
 def _rotations_imufusion(gyro_rads: np.ndarray, accel_ms2: np.ndarray, dt: float,
                          gain: float = 0.5) -> np.ndarray:
-    import imufusion
-
+    imufusion = require("imufusion", "fusion")
     ahrs = imufusion.Ahrs()
     st = imufusion.AhrsSettings()
     st.convention = imufusion.CONVENTION_NWU

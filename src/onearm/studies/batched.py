@@ -156,8 +156,8 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
     lo, span = np.asarray(amap.lo_deg), amap.span_deg
 
     # -- initial networks, drawn once per seed ---------------------------------------
-    w1 = np.empty((n, hidden)); b1 = np.empty((n, hidden))
-    w2 = np.empty((n, 2, hidden)); b2 = np.empty((n, 2)); x = np.empty(n)
+    w1, b1 = np.empty((n, hidden)), np.empty((n, hidden))
+    w2, b2, x = np.empty((n, 2, hidden)), np.empty((n, 2)), np.empty(n)
     cache: dict[int, tuple[Network, float]] = {}
     for i, s in enumerate(seeds.tolist()):
         if s not in cache:

@@ -246,7 +246,7 @@ def sweep(grid: Grid, out: str | Path, *, engine: str = "auto", workers: int | N
     gd = grid.to_dict()
 
     def save(chunk, cols) -> None:
-        import pyarrow as pa
+        pa = require("pyarrow", "study")
 
         _write_parquet(pa.Table.from_pydict(cols, schema=schema), _part_path(out, chunk["id"]))
         if progress is not None:

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from onearm.errors import BadInput
+from onearm.errors import BadInput, require
 from onearm.learner.runlog import atomic_path, atomic_write
 
 FORMAT = "onearm-sweep/1"
@@ -48,7 +48,7 @@ runs' ``time_s`` is their chunk's wall time shared equally among its runs."""
 
 # -- the output folder ---------------------------------------------------------------------------
 def _schema():
-    import pyarrow as pa
+    pa = require("pyarrow", "study")
 
     types = {"int64": pa.int64(), "float64": pa.float64(), "string": pa.string(),
              "bool": pa.bool_()}
@@ -57,7 +57,7 @@ def _schema():
 
 
 def _write_parquet(table, path: Path) -> None:
-    import pyarrow.parquet as pq
+    pq = require("pyarrow.parquet", "study")
 
 
     with atomic_path(path) as tmp:
@@ -118,8 +118,8 @@ def done_chunks(out: Path) -> set[int]:
 def read_results(path: str | Path):
     """The results table (pyarrow.Table) of a sweep folder (its parts merged, finished or
     not) or of a Parquet file, sorted by run."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    pa = require("pyarrow", "study")
+    pq = require("pyarrow.parquet", "study")
 
     p = Path(path)
     if p.is_dir():
@@ -133,7 +133,7 @@ def read_results(path: str | Path):
     elif p.exists():
         try:
             table = pq.read_table(p)
-        except Exception as exc:  # pyarrow raises several kinds
+        except Exception as exc:  # noqa: BLE001 - pyarrow raises several kinds
             raise BadInput(f"{str(p)!r} is not a Parquet results table ({exc.__class__.__name__}):"
                            " give the output of onearm sweep") from None
     else:
