@@ -1,3 +1,56 @@
-"""onearm: a one-armed robot that teaches itself to crawl with a real-time neural network."""
+"""onearm: a one-armed robot that teaches itself to crawl with a real-time neural network.
+
+The packages, from the bottom up (docs/architecture.md): ``sensing`` (the MPU6050
+specification, its simulated chip, the stroke estimator), ``hardware`` (drivers and fake
+devices), ``robots`` (the kinematic, simulated and real robots), ``tasks`` (what a stroke
+must achieve), ``learner`` (network, optimizers, the generation loop, records),
+``studies`` (sweeps), ``reports``, ``baselines`` and ``cli``.
+
+Importing onearm registers the Gymnasium environment ``onearm/Crawler-v1`` (see
+:mod:`onearm.env`) as soon as Gymnasium itself is imported, by its entry-point string:
+importing onearm imports neither Gymnasium nor MuJoCo.
+"""
+
+import sys
 
 __version__ = "0.1.0"
+
+GYM_ENV_ID = "onearm/Crawler-v1"
+GYM_ENTRY_POINT = "onearm.env:OnearmCrawlerEnv"
+GYM_MAX_EPISODE_STEPS = 50  # strokes per episode
+
+
+def register_gymnasium(gym) -> None:
+    """Register :data:`GYM_ENV_ID` with the ``gymnasium`` module (idempotent)."""
+    if GYM_ENV_ID not in gym.registry:
+        gym.register(id=GYM_ENV_ID, entry_point=GYM_ENTRY_POINT,
+                     max_episode_steps=GYM_MAX_EPISODE_STEPS)
+
+
+class _RegisterWhenGymnasiumLoads:
+    """A one-shot import hook: when ``gymnasium`` is first imported, register the
+    environment right after its module has run. Costs nothing until then."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != "gymnasium":
+            return None
+        import importlib.util
+
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)  # the ordinary finders
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            return spec
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            run(module)
+            register_gymnasium(module)
+
+        spec.loader.exec_module = exec_module
+        return spec
+
+
+if "gymnasium" in sys.modules:
+    register_gymnasium(sys.modules["gymnasium"])
+elif not any(isinstance(f, _RegisterWhenGymnasiumLoads) for f in sys.meta_path):
+    sys.meta_path.insert(0, _RegisterWhenGymnasiumLoads())
