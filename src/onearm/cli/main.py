@@ -15,6 +15,7 @@ from pathlib import Path
 
 from onearm import __version__
 from onearm.cli.progress import ProgressLine, bar
+from onearm.cli import logs
 from onearm.cli.options import add_setting_flags, given_settings
 from onearm.config import RunConfig, field_names, load_toml
 from onearm.errors import BadInput, OnearmError
@@ -55,6 +56,10 @@ def _add_report(sub) -> None:
 def parser() -> argparse.ArgumentParser:
     p = _Parser(prog="onearm", description="A one-armed robot that teaches itself to crawl.")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--log-level", choices=logs.LEVELS, type=str.lower,
+                   help="what the running robot reports on stderr (I2C retries, faults, safe "
+                   "stops, resumes are info); default: the ONEARM_LOG environment variable, "
+                   "else info under systemd and error elsewhere (quiet)")
 
     p.add_argument("--version", action="version", version=f"onearm {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -157,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv
     try:
         args = parser().parse_args(argv)
+        logs.configure(args.log_level)
         with sigterm_raises():
             return COMMANDS[args.command](args)
     except KeyboardInterrupt:

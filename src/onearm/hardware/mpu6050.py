@@ -14,6 +14,7 @@ timeout) are retried with exponential backoff; after ``retries`` the driver rais
 from __future__ import annotations
 
 import errno
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -61,6 +62,8 @@ from onearm.sensing.mpu6050_spec import (
 
 FIFO_EN_GYRO_ACCEL = FIFO_EN_XG | FIFO_EN_YG | FIFO_EN_ZG | FIFO_EN_ACCEL  # 12-byte frames
 FRAME = 12
+
+log = logging.getLogger(__name__)
 RETRY_ERRNOS = {errno.EREMOTEIO, errno.EIO, errno.ETIMEDOUT, errno.EAGAIN}
 BLOCK_MAX = 32  # the SMBus / smbus2 limit for one block read
 
@@ -149,9 +152,15 @@ class MPU6050:
                     break
                 if attempt + 1 < self.retries:
                     self.retried += 1
+                    log.info("MPU6050 at %#04x: %s failed (%s), retry %d of %d in %.3g s "
+                             "(%d retries so far)", self.address, what,
+                             errno.errorcode.get(exc.errno, exc.errno), attempt + 1,
+                             self.retries - 1, delay, self.retried)
                     self._sleep(delay)
                     delay *= 2
         name = errno.errorcode.get(last.errno, str(last.errno)) if last.errno else "?"
+        log.warning("MPU6050 at %#04x: %s failed after %d tries (%s)", self.address, what,
+                  tries, name)
         raise HardwareError(
             f"MPU6050 at {self.address:#04x}: {what} failed after {tries} tr{'y' if tries == 1 else 'ies'} "
             f"({name}: {last.strerror or last}); check SDA/SCL wiring, 3.3 V, the common "

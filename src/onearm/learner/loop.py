@@ -12,6 +12,7 @@ same seed, ends exactly as an uninterrupted run would.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -35,6 +36,8 @@ from onearm.learner.optim import make_optimizer
 from onearm.learner.runlog import RunLog, atomic_write, columns_of
 from onearm.robots.base import Outcome, Robot
 from onearm.tasks.base import Task
+
+logger = logging.getLogger(__name__)
 
 #: Name of the copy of ``--init-network`` kept in the run directory.
 INIT_NETWORK = "initial_network.json"
@@ -96,6 +99,8 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
             return Result(r["status"], r["generations"], r["trials"], r["error"],
                           r["angles_deg"], run_dir)
         last = info.last
+        logger.info("resuming %s after generation %d of at most %d", run_dir, info.completed,
+                    config.max_generations)
         if last is not None and (last.get("converged")
                                  or info.completed >= config.max_generations):
             with log:  # killed after its last generation, before the end was written

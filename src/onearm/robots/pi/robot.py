@@ -19,6 +19,7 @@ imported there, so the Pi install needs no simulator.
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -40,6 +41,8 @@ from onearm.sensing.still import StillRule
 from onearm.stopping import Terminated, sigterm_raises
 
 __all__ = ["PiRobot", "Terminated"]
+
+log = logging.getLogger(__name__)
 
 STEP_S = 0.02  #: one PWM frame: servo commands and FIFO drains happen this often, s
 
@@ -136,7 +139,11 @@ class PiRobot:
         cmd = self._command(angles_deg)
         try:
             return self._stroke(cmd)
-        except BaseException:
+        except BaseException as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                log.info("stroke interrupted (%s): safe stop", exc or type(exc).__name__)
+            else:
+                log.warning("fault during a stroke (%s): safe stop", exc)
             self.safe_stop()
             raise
 
@@ -241,6 +248,7 @@ class PiRobot:
     def safe_stop(self) -> None:
         """Servos to rest (rate-limited), then released (no pulses). Never raises; a
         second Ctrl-C during the move to rest skips straight to the release."""
+        log.info("safe stop: servos to rest, then released")
         try:
             self.imu.stop_fifo()
         except Exception:  # noqa: BLE001 - the IMU may be the thing that failed
