@@ -10,6 +10,8 @@ strokes, learning only from each stroke's *measured* motion (``dx_cm``,
   style of the Berkeley CS188 crawler;
 * :mod:`.cmaes` CMA-ES (the ``cma`` package) over the two normalized angles;
 * :mod:`.random_search` uniform random strokes, keeping the best measured.
+
+May import errors and robots; ``cma`` (extra ``baselines``) inside :mod:`.cmaes`.
 """
 
 from __future__ import annotations

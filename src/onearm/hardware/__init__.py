@@ -3,6 +3,9 @@
 Every device takes what it talks to by injection (a sysfs root, an SMBus-like bus, a
 clock), so the same code runs on a Raspberry Pi and, through :mod:`onearm.hardware.fakes`,
 on a laptop at the byte and pulse level. Nothing here touches hardware at import time.
+
+May import errors and sensing (the MPU6050 specification); ``calibration`` also uses the
+learner's atomic file writes. smbus2 and gpiozero are imported where a device opens.
 """
 
 from __future__ import annotations

@@ -1,0 +1,6 @@
+"""What a stroke must achieve: the task protocol (``base``), the paper's target angles
+(``target``), the physical crawl and turn tasks (``physical``) and the response model that
+gives their gradients (``response``).
+
+May import errors, learner and robots (the Outcome of a stroke).
+"""

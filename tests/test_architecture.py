@@ -1,0 +1,88 @@
+"""The layering docs/architecture.md describes: what each package may import, no cycles."""
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "onearm"
+
+#: package -> the onearm packages it may import (docs/architecture.md). Top-level modules
+#: count as packages of their own name.
+ALLOWED = {
+    "errors": set(), "stopping": set(),
+    "sensing": {"errors"},
+    "robots": {"errors"},
+    "robots.sim": {"errors", "robots", "sensing"},
+    "hardware": {"errors", "sensing", "learner"},  # learner: runlog's atomic writes only
+    "robots.pi": {"errors", "stopping", "config", "hardware", "robots", "sensing",
+                  "robots.sim"},  # robots.sim: only the emulation, which imports MuJoCo
+    "learner": {"errors", "stopping", "onearm", "config", "factory", "robots", "tasks"},
+    "config": {"errors", "learner"},
+    "tasks": {"errors", "learner", "robots"},
+    "factory": {"errors", "config", "learner", "robots", "robots.sim", "robots.pi", "tasks"},
+    "studies": {"errors", "config", "learner"},
+    "reports": {"errors", "learner"},
+    "baselines": {"errors", "robots"},
+    "reach": {"errors", "config", "factory", "learner", "reports", "robots"},
+    "env": {"onearm", "errors", "robots", "robots.sim", "sensing"},
+    "cli": {"onearm", "errors", "stopping", "config", "factory", "hardware", "learner",
+            "reach", "reports", "robots", "robots.pi", "studies"},
+    "__main__": {"cli"},
+    "onearm": set(),
+}
+
+
+def _package(module: str) -> str:
+    parts = module.split(".")[1:]
+    if not parts:
+        return "onearm"
+    if parts[0] == "robots" and len(parts) > 1 and parts[1] in ("sim", "pi"):
+        return "robots." + parts[1]
+    return parts[0]
+
+
+def _imports(path: Path, top_level_only: bool):
+    tree = ast.parse(path.read_text())
+    nodes = tree.body if top_level_only else ast.walk(tree)
+    for node in nodes:
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("onearm"):
+            yield node.module
+        elif isinstance(node, ast.Import):
+            yield from (a.name for a in node.names if a.name.startswith("onearm"))
+
+
+def _modules():
+    for f in SRC.rglob("*.py"):
+        name = ".".join(("onearm",) + f.relative_to(SRC).with_suffix("").parts)
+        yield name.removesuffix(".__init__"), f
+
+
+def test_each_package_imports_only_what_it_may():
+    bad = []
+    for name, f in _modules():
+        src = _package(name)
+        for m in _imports(f, top_level_only=False):
+            dst = _package(m)
+            if dst != src and dst not in ALLOWED[src]:
+                bad.append(f"{name} imports {m}")
+    assert not bad, bad
+
+
+def test_no_import_cycles_between_modules():
+    mods = dict(_modules())
+    graph = {n: {m for m in _imports(f, top_level_only=True) if m in mods and m != n}
+             for n, f in mods.items()}
+    done, stack = set(), []
+
+    def visit(n):
+        if n in stack:
+            raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(n):] + [n]))
+        if n in done:
+            return
+        stack.append(n)
+        for m in graph[n]:
+            visit(m)
+        stack.pop()
+        done.add(n)
+
+    for n in graph:
+        visit(n)
