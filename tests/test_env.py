@@ -31,7 +31,8 @@ def test_check_env_passes():
 
 
 def test_import_onearm_registers_cheaply():
-    code = ("import sys, onearm\n"
+    code = ("import importlib.util, sys, onearm\n"
+            "assert importlib.util.find_spec('gymnasium')  # a lookup imports nothing\n"
             "assert 'gymnasium' not in sys.modules\n"
             "import gymnasium\n"
             "spec = gymnasium.spec('onearm/Crawler-v1')\n"

@@ -28,22 +28,29 @@ def register_gymnasium(gym) -> None:
 
 
 class _RegisterWhenGymnasiumLoads:
-    """A one-shot import hook: when ``gymnasium`` is first imported, register the
-    environment right after its module has run. Costs nothing until then."""
+    """An import hook: when ``gymnasium`` is first imported, register the environment right
+    after its module has run (then the hook leaves ``sys.meta_path``). A mere lookup
+    (``importlib.util.find_spec``) imports nothing. Costs nothing until then."""
 
     def find_spec(self, name, path=None, target=None):
         if name != "gymnasium":
             return None
-        import importlib.util
-
-        sys.meta_path.remove(self)
-        spec = importlib.util.find_spec(name)  # the ordinary finders
-        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+        for finder in sys.meta_path:  # the ordinary finders locate it
+            if finder is self or not hasattr(finder, "find_spec"):
+                continue
+            spec = finder.find_spec(name, path, target)
+            if spec is not None:
+                break
+        else:
+            return None
+        if spec.loader is None or not hasattr(spec.loader, "exec_module"):
             return spec
         run = spec.loader.exec_module
 
         def exec_module(module):
             run(module)
+            if self in sys.meta_path:
+                sys.meta_path.remove(self)
             register_gymnasium(module)
 
         spec.loader.exec_module = exec_module
