@@ -23,9 +23,10 @@ from onearm.studies.store import RESULTS
 SWEEP_SETTINGS = tuple(f.name for f in dataclasses.fields(RunConfig) if f.name != "init_network")
 
 
-def _settings_from_args(args) -> dict[str, Any]:
+def _settings_from_args(args) -> tuple[dict[str, Any], set[str]]:
     """The file's settings (``--config``, its ``[sweep]`` table aside), overridden by the
-    flags given, keyed by field name; ``seeds`` as given, for :func:`make_grid`."""
+    flags given, keyed by field name (``seeds`` as given), for :func:`make_grid`; and the
+    fields the flags gave."""
     settings: dict[str, Any] = {}
     if args.config:
         file = load_toml(args.config)
@@ -35,15 +36,16 @@ def _settings_from_args(args) -> dict[str, Any]:
         if seeds is not None:
             settings["seeds"] = seeds
     given = given_settings(args, SWEEP_SETTINGS)
+    flags = set(given)
     if "seed" in given:  # the command line's seeds replace the file's, however given
         settings.pop("seed", None)
         settings["seeds"] = given.pop("seed")
     settings.update(given)
-    return settings
+    return settings, flags
 
 
 def _cmd_sweep(args) -> int:
-    grid = make_grid(_settings_from_args(args))
+    grid = make_grid(*_settings_from_args(args))
     if args.workers is not None and args.workers < 1:
         raise BadInput(f"--workers {args.workers} is invalid: give a whole number >= 1")
     workers = args.workers or os.cpu_count() or 1

@@ -139,21 +139,22 @@ class Grid:
 
         return RunConfig(**self.fixed, **values)
 
-    def validate(self) -> "Grid":
-        """Check every axis value and the fixed fields, naming the bad one."""
+    def validate(self, flags: frozenset[str] | set[str] = frozenset()) -> "Grid":
+        """Check every axis value and the fixed fields, naming the bad one (as a flag if
+        its field is in ``flags``, else as a TOML key)."""
 
         first = {a: self.axes[a][0] for a in AXES}
         for a in AXES:
             for v in self.axes[a]:
                 try:
-                    RunConfig(**self.fixed, **{**first, a: v}).validate()
+                    RunConfig(**self.fixed, **{**first, a: v}).validate(flags)
                 except BadInput as exc:
                     raise BadInput(f"sweep: {exc}") from None
         return self
 
 
 
-def make_grid(settings: dict[str, Any]) -> Grid:
+def make_grid(settings: dict[str, Any], flags: frozenset[str] | set[str] = frozenset()) -> Grid:
     """A grid from merged TOML/CLI settings: axis names map to lists or range strings;
     ``seeds`` is an alias of ``seed``; other keys are fixed RunConfig fields. A physical
     task's defaults (``config.TASK_DEFAULTS``) fill the settings not given, as in train."""
@@ -181,5 +182,5 @@ def make_grid(settings: dict[str, Any]) -> Grid:
         raise BadInput("sweep: init_network is not supported in a sweep: every run starts "
                        "from its seed's random weights")
     fixed = {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.items()}
-    return Grid(axes, fixed).validate()
+    return Grid(axes, fixed).validate(flags)
 
