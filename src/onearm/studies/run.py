@@ -39,7 +39,7 @@ import numpy as np
 
 from onearm.errors import BadInput, require
 from onearm.learner.loop import build, train
-from onearm.learner.runlog import read_rows
+from onearm.learner.runlog import error_columns, read_rows
 from onearm.studies.batched import STATUS, run_group, vectorizable
 from onearm.studies.grid import (
     AXES,
@@ -199,7 +199,7 @@ def _stats(rows: list[dict[str, str]], n_err: int, run_dir: Path) -> dict[str, A
     """sign_changes, overshoot and rises over a run's generations (see COLUMNS); the
     same definitions as :mod:`onearm.studies.batched`."""
     columns = json.loads((run_dir / "config.json").read_text())["columns"]
-    names = columns[3:3 + n_err]  # learn.columns_for: base columns, then the errors
+    names = error_columns(columns)[:n_err]
     flips, rises, over = 0, 0, 0.0
     first = prev = prev_mx = None
     for r in rows:
