@@ -12,6 +12,7 @@ PIL = pytest.importorskip("PIL.Image")
 
 import onearm.cli.main as cli
 from onearm.reports import animate as A
+from onearm.reports import pose
 
 COLUMNS = ["generation", "servo1_deg", "servo2_deg", "error_dx_cm", "error_heading_deg", "loss",
            "dx_cm", "true_dx_cm"]
@@ -120,7 +121,7 @@ def test_real_robot_trace_draws_the_arm_from_the_angles(tmp_path):
     s = run_.strokes[0]
     assert not s.posed and np.allclose(s.chassis[:, :2], 0)
     # home pose (servo 60, 90): arm straight, 30 deg above horizontal, 15 cm long
-    sh, _, tip, _ = A._arm_points(np.array([[60.0, 90.0]]), A._arm_geometry())
+    sh, _, tip, _ = pose.arm_points(np.array([[60.0, 90.0]]), pose.arm_geometry())
     d = tip[0] - sh[0]
     assert np.hypot(d[0], d[2]) == pytest.approx(0.15) and d[2] > 0
     assert np.degrees(np.arctan2(d[2], d[0])) == pytest.approx(30)
@@ -173,7 +174,7 @@ def test_sim_run_replayed(tmp_path, capsys):
     assert len(mains) == 2 and all(s.posed and s.n > 10 for s in mains)
     # the drawn geometry agrees with the simulator's traced arm at rest
     s = mains[0]
-    sh, el, tip, _ = A._arm_points(s.servo_deg[:1], A._arm_geometry())
+    sh, el, tip, _ = pose.arm_points(s.servo_deg[:1], pose.arm_geometry())
     off = s.chassis[0] - [0, 0, 0.033]
     assert np.allclose(tip[0] + off, s.tip[0], atol=0.004)
     code, out, err = run(capsys, "animate", tmp_path / "c", "--max-frames", "40")

@@ -13,6 +13,10 @@ Layout of a run directory::
     network.json      the trained network (only when the run converged)
     result.json       how the run ended (converged / not_converged); absent while a run
                       is going or was interrupted (resumable)
+    stop.json         why the run stopped before its end (stopped by Ctrl-C / SIGTERM /
+                      the live page, or a hardware fault), written by the CLI; removed
+                      when the run is resumed
+    .lock             held (flock) by the process writing the run; holds its pid
 
 A generation is *complete* when its networks.jsonl line is; its CSV row is written and
 fsynced just before. Whatever instant a run is killed at, the records hold every completed
@@ -43,6 +47,7 @@ CSV = "generations.csv"
 NETS = "networks.jsonl"
 TRAINED = "network.json"
 RESULT = "result.json"
+STOP = "stop.json"
 LOCK = ".lock"
 
 
@@ -130,7 +135,58 @@ def _lock(folder: Path):
         f.close()
         raise BadInput(f"run directory {str(folder)!r} is in use by another onearm "
                        "process: wait for it or stop it first") from None
+    f.truncate(0)  # the holder's pid, for whoever wants to stop it (onearm serve)
+    f.write(f"{os.getpid()}\n")
+    f.flush()
     return f
+
+
+def lock_holder(folder: str | Path) -> int | None:
+    """The pid of the process holding the run's lock (writing the run), or None.
+
+    The pid written in the lock file counts only if that process really holds the lock:
+    on Linux it must be the holder /proc/locks names for the file; elsewhere a shared
+    lock must be refused. Reads only; never creates or changes a file.
+    """
+    path = Path(folder) / LOCK
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    except OSError:
+        return None
+    try:
+        st = os.fstat(fd)
+        try:
+            pid = int(os.read(fd, 32).split()[0])
+        except (ValueError, IndexError, OSError):
+            return None
+        try:
+            with open("/proc/locks", encoding="ascii", errors="replace") as f:
+                want = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+                return pid if any(
+                    len(w) > 5 and w[1] == "FLOCK" and w[3] == "WRITE" and w[4] == str(pid)
+                    and w[5] == want for w in (line.split() for line in f)) else None
+        except OSError:  # no /proc/locks: probe with a shared lock, released at once
+            try:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return pid
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return None
+    finally:
+        os.close(fd)
+
+
+def mark_stopped(folder: str | Path, reason: str, message: str) -> None:
+    """Write stop.json (``reason``: ``stopped`` or ``hardware_fault``) into a run folder
+    that holds a run; nothing is written for a folder without one."""
+    folder = Path(folder)
+    if (folder / CONFIG).exists():
+        try:
+            done = (folder / NETS).read_bytes().count(b"\n")
+        except OSError:
+            done = 0
+        atomic_write(folder / STOP, json.dumps(
+            {"reason": reason, "message": message, "generations": done}, indent=2) + "\n")
 
 
 class RunLog:
@@ -194,6 +250,7 @@ class RunLog:
                 raise BadInput(f"{str(folder / NETS)!r} is out of order: the run's records "
                                "were edited; start a new run")
             _repair(folder, columns, states)
+            (folder / STOP).unlink(missing_ok=True)  # going again
             log = cls(folder, columns, lock)
         except BaseException:
             lock.close()

@@ -23,16 +23,25 @@ import math
 import shutil
 import subprocess
 import time
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from onearm.errors import BadInput, require
 from onearm.learner.runlog import atomic_path
+from onearm.reports.pose import (
+    BODY_XZ,
+    CASTER,
+    PLATE_XY,
+    SERVO_XZ,
+    WHEEL,
+    Stroke,
+    circle_xz,
+    record_strokes,
+    rot,
+    side_xz,
+)
 from onearm.reports.records import load_run
 
 MAX_FRAMES = 600
@@ -40,50 +49,6 @@ FPS = 25
 GIF_NAME = "crawl.gif"
 STILLS_NAME = "frames.png"
 TRACE_HZ = 50.0
-CONTACT_Z_M = 0.0075  # the sim's tip-contact threshold (robots/sim.py)
-
-# Chassis drawing (m, chassis frame: origin at axle height, x forward, z up), from
-# assets/onearm.xml: plate 16 x 10 cm, the Pi on top, rear wheels r 33 mm, caster r 12 mm.
-_BODY_XZ = [(-0.08, 0.0025), (0.08, 0.0025), (0.08, 0.0075), (0.028, 0.0075),
-            (0.028, 0.046), (-0.058, 0.046), (-0.058, 0.0075), (-0.08, 0.0075)]
-_SERVO_XZ = [(0.075, 0.010), (0.095, 0.010), (0.095, 0.070), (0.075, 0.070)]
-_WHEEL = ((-0.055, 0.0), 0.033)
-_CASTER = ((0.06, -0.021), 0.012)
-_PLATE_XY = [(-0.08, -0.05), (0.08, -0.05), (0.08, 0.05), (-0.08, 0.05), (-0.08, -0.05)]
-
-
-# -- reading the records ---------------------------------------------------------------
-@dataclass
-class Stroke:
-    """One traced stroke: world positions per trace sample (m), angles (deg)."""
-
-    generation: int
-    kind: str
-    number: int  # 0 for the main stroke, 1.. for the probes of its generation
-    angles_deg: list[float]
-    t: np.ndarray
-    chassis: np.ndarray  # (n, 3) x, y, z
-    yaw_deg: np.ndarray
-    pitch_deg: np.ndarray
-    shoulder: np.ndarray  # (n, 3)
-    elbow: np.ndarray
-    tip: np.ndarray
-    contact: np.ndarray  # (n,) bool
-    servo_deg: np.ndarray  # (n, 2) servo angles as traced
-    phase: list[str]
-    posed: bool  # chassis pose traced (sim) or held at the origin (real robot)
-
-    @property
-    def n(self) -> int:
-        return len(self.t)
-
-    def key_sample(self) -> int:
-        """The commanded pose: the last sample of the sweep (else the farthest reach)."""
-        sweep = [i for i, p in enumerate(self.phase) if p == "sweep"]
-        if sweep:
-            return sweep[-1]
-        reach = np.linalg.norm(self.tip[:, [0, 2]] - self.shoulder[:, [0, 2]], axis=1)
-        return int(np.argmax(reach))
 
 
 @dataclass
@@ -107,7 +72,6 @@ def load(run_dir: str | Path) -> Run:
         raise BadInput(f"{str(nets)!r} is missing: not an onearm run directory")
     strokes: list[Stroke] = []
     gens: list[int] = []
-    geometry = None
     with open(nets, "rb") as f:
         for line_no, raw in enumerate(f, 1):
             if not raw.endswith(b"\n"):
@@ -116,17 +80,8 @@ def load(run_dir: str | Path) -> Run:
                 rec = json.loads(raw)
             except json.JSONDecodeError:
                 raise BadInput(f"{str(nets)!r} has a corrupt line {line_no}") from None
-            g = int(rec["generation"])
-            gens.append(g)
-            probes = 0
-            for s in rec.get("strokes", []):
-                tr = s.get("trace")
-                if not tr or not tr.get("time_s"):
-                    continue
-                if "tip_xyz_m" not in tr:
-                    geometry = geometry or _arm_geometry()
-                number = 0 if s.get("kind") == "main" else (probes := probes + 1)
-                strokes.append(_stroke(g, s, number, tr, geometry))
+            gens.append(int(rec["generation"]))
+            strokes.extend(record_strokes(rec))
     if not strokes:
         robot = cfg.get("robot", "?")
         why = (f"the {robot} robot records no motion" if robot == "kinematic"
@@ -135,54 +90,6 @@ def load(run_dir: str | Path) -> Run:
                        "made with --robot sim or --robot pi")
     by_gen = {int(r["generation"]): r for r in rows if r.get("generation", "").isdigit()}
     return Run(folder, cfg.get("robot", "?"), cfg.get("task", "?"), strokes, by_gen, gens)
-
-
-def _stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geometry) -> Stroke:
-    t = np.asarray(tr["time_s"], dtype=float)
-    n = len(t)
-    servo = np.column_stack([np.asarray(tr["shoulder_deg"], dtype=float),
-                             np.asarray(tr["elbow_deg"], dtype=float)])
-    phase = list(tr.get("phase", ["?"] * n))
-    if "tip_xyz_m" in tr:  # the simulator: world positions traced
-        chassis = np.column_stack([tr["x_m"], tr["y_m"], tr["z_m"]]).astype(float)
-        sh, el, tip = (np.asarray(tr[k], dtype=float).reshape(n, 3)
-                       for k in ("shoulder_xyz_m", "elbow_xyz_m", "tip_xyz_m"))
-        contact = np.asarray(tr.get("tip_contact", tip[:, 2] < CONTACT_Z_M), dtype=bool)
-        return Stroke(g, s.get("kind", "main"), number, list(s.get("angles_deg", [])), t,
-                      chassis, np.asarray(tr["yaw_deg"], dtype=float),
-                      np.asarray(tr.get("pitch_deg", np.zeros(n)), dtype=float),
-                      sh, el, tip, contact, servo, phase, True)
-    sh, el, tip, z0 = _arm_points(servo, geometry)
-    chassis = np.tile([0.0, 0.0, z0], (n, 1))
-    return Stroke(g, s.get("kind", "main"), number, list(s.get("angles_deg", [])), t, chassis,
-                  np.zeros(n), np.zeros(n), sh, el, tip, tip[:, 2] < CONTACT_Z_M, servo,
-                  phase, False)
-
-
-def _arm_geometry() -> dict[str, np.ndarray]:
-    """Chassis height, shoulder, elbow and tip offsets (m) read from assets/onearm.xml."""
-    root = ET.parse(str(resources.files("onearm") / "assets" / "onearm.xml")).getroot()
-
-    def pos(tag: str, name: str) -> np.ndarray:
-        el = root.find(f".//{tag}[@name='{name}']")
-        return np.array([float(v) for v in el.get("pos").split()])
-
-    return {"chassis": pos("body", "chassis"), "shoulder": pos("body", "upper_arm"),
-            "elbow": pos("body", "forearm"), "tip": pos("site", "tip")}
-
-
-def _arm_points(servo_deg: np.ndarray, geo) -> tuple[np.ndarray, ...]:
-    """Forward kinematics of the arm for a chassis at rest at the origin (servo = joint +
-    90 deg; a positive joint angle turns the link down, about the y axis)."""
-    z0 = float(geo["chassis"][2])
-    q1 = np.deg2rad(servo_deg[:, 0] - 90.0)
-    q2 = q1 + np.deg2rad(servo_deg[:, 1] - 90.0)
-    n = len(q1)
-    sh = np.tile(geo["shoulder"] + [0.0, 0.0, z0], (n, 1))
-    l1, l2 = float(geo["elbow"][0]), float(geo["tip"][0])
-    el = sh + np.column_stack([l1 * np.cos(q1), np.zeros(n), -l1 * np.sin(q1)])
-    tip = el + np.column_stack([l2 * np.cos(q2), np.zeros(n), -l2 * np.sin(q2)])
-    return sh, el, tip, z0
 
 
 # -- choosing what to draw -------------------------------------------------------------
@@ -273,26 +180,6 @@ def caption(run: Run, s: Stroke) -> str:
     return text
 
 
-def _rot(points, yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
-    """Chassis-frame points (x, y, z) to world offsets: pitch about y, then yaw about z."""
-    p, y = math.radians(pitch_deg), math.radians(yaw_deg)
-    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return np.asarray(points, dtype=float) @ (rz @ ry).T
-
-
-def _side_xz(shape_xz, s: Stroke, i: int) -> np.ndarray:
-    pts = np.array([(x, 0.0, z) for x, z in shape_xz])
-    w = _rot(pts, s.yaw_deg[i], s.pitch_deg[i]) + s.chassis[i]
-    return w[:, [0, 2]]
-
-
-def _circle_xz(center_xz, r: float, s: Stroke, i: int) -> np.ndarray:
-    a = np.linspace(0, 2 * np.pi, 25)
-    cx, cz = center_xz
-    return _side_xz([(cx + r * math.cos(t), cz + r * math.sin(t)) for t in a], s, i)
-
-
 class Scene:
     """A side view and a top view whose artists are updated frame by frame."""
 
@@ -375,17 +262,17 @@ class Scene:
         note = "" if s.posed else "  (real robot: chassis pose not traced)"
         self.sub.set_text(f"t {s.t[i]:5.2f} s  {ph:<7} shoulder {s.servo_deg[i, 0]:6.1f}°  "
                           f"elbow {s.servo_deg[i, 1]:6.1f}°{note}")
-        self.body.set_xy(_side_xz(_BODY_XZ, s, i))
-        self.servo.set_xy(_side_xz(_SERVO_XZ, s, i))
-        self.wheel.set_xy(_circle_xz(*_WHEEL, s, i))
-        self.caster.set_xy(_circle_xz(*_CASTER, s, i))
+        self.body.set_xy(side_xz(BODY_XZ, s, i))
+        self.servo.set_xy(side_xz(SERVO_XZ, s, i))
+        self.wheel.set_xy(circle_xz(*WHEEL, s, i))
+        self.caster.set_xy(circle_xz(*CASTER, s, i))
         pts = np.array([s.shoulder[i], s.elbow[i], s.tip[i]])
         self.arm.set_data(pts[:, 0], pts[:, 2])
         hit = bool(s.contact[i])
         self.tip.set_data([s.tip[i, 0]], [s.tip[i, 2]])
         self.tip.set_markerfacecolor("red" if hit else "white")
         # top view
-        plate = _rot([(x, y, 0.0) for x, y in _PLATE_XY], s.yaw_deg[i])[:, :2] + s.chassis[i, :2]
+        plate = rot([(x, y, 0.0) for x, y in PLATE_XY], s.yaw_deg[i])[:, :2] + s.chassis[i, :2]
         self.plate.set_xy(plate)
         self.top_arm.set_data(pts[:, 0], pts[:, 1])
         self.top_tip.set_data([s.tip[i, 0]], [s.tip[i, 1]])
@@ -570,10 +457,10 @@ def _still(ax, run: Run, s: Stroke) -> None:
     tips = s.tip[:, [0, 2]]
     ax.plot(*tips.T, ":", color="0.4", lw=0.8)
     ax.plot(*tips[s.contact].T, ".", color="red", ms=3)
-    ax.fill(*_side_xz(_BODY_XZ, s, k).T, fc="0.75", ec="0.3", lw=1)
-    ax.fill(*_side_xz(_SERVO_XZ, s, k).T, fc="#33468f", ec="0.2", lw=0.8)
-    ax.fill(*_circle_xz(*_WHEEL, s, k).T, fc="0.2", ec="0.1", lw=0.8)
-    ax.fill(*_circle_xz(*_CASTER, s, k).T, fc="0.6", ec="0.3", lw=0.8)
+    ax.fill(*side_xz(BODY_XZ, s, k).T, fc="0.75", ec="0.3", lw=1)
+    ax.fill(*side_xz(SERVO_XZ, s, k).T, fc="#33468f", ec="0.2", lw=0.8)
+    ax.fill(*circle_xz(*WHEEL, s, k).T, fc="0.2", ec="0.1", lw=0.8)
+    ax.fill(*circle_xz(*CASTER, s, k).T, fc="0.6", ec="0.3", lw=0.8)
     pts = np.array([s.shoulder[k], s.elbow[k], s.tip[k]])
     ax.plot(pts[:, 0], pts[:, 2], "-o", color="#c8502e", lw=3, ms=4, mfc="0.15", mec="0.15")
     ax.plot([pts[2, 0]], [pts[2, 2]], "o", ms=7, mec="0.1",

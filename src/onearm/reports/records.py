@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import os
 import math
 from pathlib import Path
 
@@ -13,25 +15,94 @@ from onearm.learner.runlog import CONFIG, RESULT, read_rows
 def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | None]:
     """(config.json contents, generations.csv rows, result.json or None)."""
     run_dir = Path(run_dir)
+    meta = load_meta(run_dir)
+    return meta, read_rows(run_dir), load_result(run_dir)
+
+
+def load_meta(run_dir: str | Path) -> dict:
+    """config.json of a run (the config, its columns, the onearm version)."""
+    run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise BadInput(f"{str(run_dir)!r} is not a directory: give a run directory")
     try:
-        meta = json.loads((run_dir / CONFIG).read_text())
+        return json.loads((run_dir / CONFIG).read_text())
     except FileNotFoundError:
         raise BadInput(f"{str(run_dir)!r} holds no config.json: not an onearm run") from None
     except (OSError, json.JSONDecodeError):
         raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt") from None
-    rows = read_rows(run_dir)
-    result = None
-    if (run_dir / RESULT).exists():
-        try:
-            result = json.loads((run_dir / RESULT).read_text())
-        except (OSError, json.JSONDecodeError):
-            result = None
-    return meta, rows, result
 
+
+def load_result(run_dir: str | Path) -> dict | None:
+    """result.json of a run that ended, else None (also for an unreadable one)."""
+    try:
+        return json.loads((Path(run_dir) / RESULT).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
 
 
 def floats(rows: list[dict[str, str]], col: str) -> list[float]:
     return [float(r[col]) if r.get(col, "") != "" else math.nan for r in rows]
 
+
+
+class Tail:
+    """Reads the complete lines appended to a growing file since the last call, without
+    reading a byte twice; a torn last line waits until its newline arrives. A file replaced
+    (another inode) or cut shorter (a run's records repaired when it is resumed) is read
+    again from its start, and :meth:`read` says so."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.offset = 0
+        self.ino: int | None = None
+
+    def read(self, keep_last_only: bool = False) -> tuple[list[bytes], bool]:
+        """(new complete lines, restarted). With ``keep_last_only`` only the last new
+        line is returned (read backwards from the end: the rest is skipped unread)."""
+        try:
+            f = open(self.path, "rb")
+        except FileNotFoundError:
+            restarted = self.ino is not None
+            self.offset, self.ino = 0, None
+            return [], restarted
+        with f:
+            st = os.fstat(f.fileno())
+            restarted = self.ino is not None and (st.st_ino != self.ino
+                                                  or st.st_size < self.offset)
+            if restarted or self.ino is None:
+                self.offset, self.ino = 0, st.st_ino
+            if st.st_size == self.offset:
+                return [], restarted
+            if keep_last_only:
+                return _last_line(f, self.offset, st.st_size, self), restarted
+            f.seek(self.offset)
+            data = f.read(st.st_size - self.offset)
+        end = data.rfind(b"\n") + 1
+        self.offset += end
+        return data[:end].splitlines(), restarted
+
+
+def _last_line(f, start: int, size: int, tail: Tail) -> list[bytes]:
+    """The last complete line in bytes [start, size) of ``f``; moves ``tail.offset``
+    past it."""
+    block, pos, buf = 1 << 16, size, b""
+    while pos > start:  # find the last newline, then the one before it
+        step = min(block, pos - start)
+        pos -= step
+        f.seek(pos)
+        buf = f.read(step) + buf
+        last = buf.rfind(b"\n")
+        if last < 0:
+            continue
+        prev = buf.rfind(b"\n", 0, last)
+        if prev >= 0 or pos == start:
+            tail.offset = pos + last + 1
+            return [buf[prev + 1:last]]
+    return []
+
+
+def rows_of_lines(header: list[str], lines: list[bytes]) -> list[dict[str, str]]:
+    """generations.csv lines (without the header line) as dicts of strings, as
+    :func:`onearm.learner.runlog.read_rows` gives them."""
+    text = [ln.decode("utf-8", errors="replace") for ln in lines]
+    return [dict(zip(header, cells)) for cells in csv.reader(text)]

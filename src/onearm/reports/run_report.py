@@ -39,19 +39,26 @@ def _cell(v: str) -> str:
         return v
 
 
+def table_cells(meta: dict, rows: list[dict[str, str]]) -> tuple[list[str], list[list[str]]]:
+    """(header, rows of cells) of the generation table: the paper's rows (1-5, 10, 15,
+    20, 30, 50, 75, 100) and the last one; shared by the text report and the live page."""
+    cols = table_columns(meta)
+    head = ["Generation"] + [_TITLES.get(c, c) for c in cols[1:]]
+    if not rows:
+        return head, []
+    last = int(rows[-1]["generation"])
+    wanted = [g for g in PAPER_ROWS if g < last] + [last]
+    by_gen = {int(r["generation"]): r for r in rows}
+    return head, [[str(g)] + [_cell(by_gen[g][c]) for c in cols[1:]] for g in wanted]
+
+
 def generation_table(meta: dict, rows: list[dict[str, str]]) -> str:
     """Markdown table of the paper's rows (1-5, 10, 15, 20, 30, 50, 75, 100, last)."""
     if not rows:
         return "(no generation completed yet)\n"
-    last = int(rows[-1]["generation"])
-    wanted = [g for g in PAPER_ROWS if g < last] + [last]
-    by_gen = {int(r["generation"]): r for r in rows}
-    cols = table_columns(meta)
-    head = ["Generation"] + [_TITLES.get(c, c) for c in cols[1:]]
+    head, body = table_cells(meta, rows)
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for g in wanted:
-        r = by_gen[g]
-        lines.append("| " + " | ".join([str(g)] + [_cell(r[c]) for c in cols[1:]]) + " |")
+    lines += ["| " + " | ".join(cells) + " |" for cells in body]
     return "\n".join(lines) + "\n"
 
 
