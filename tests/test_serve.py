@@ -43,12 +43,14 @@ LONG = ["train", "--hidden", "2", "--lr", "0.0005", "--tolerance", "0.00001",
 
 
 # -- helpers shared with test_serve_browser.py ----------------------------------------------
-def make_run(folder: Path, generations: int = 12, **kw) -> Path:
-    """A real finished run (kinematic robot, target task), made in-process."""
+def make_run(folder: Path, generations: int = 12, **settings) -> Path:
+    """A real finished run, made in-process (by default the paper's Case 1 on the
+    kinematic robot)."""
     from onearm.config import RunConfig
 
-    cfg = RunConfig.from_dict({"hidden": 2, "lr": 0.8, "tolerance": 1.0,
-                               "max_generations": generations, **kw})
+    case1 = {"hidden": 2, "lr": 0.8, "tolerance": 1.0}
+    cfg = RunConfig.from_dict({**(case1 if settings.get("task", "target") == "target" else {}),
+                               "max_generations": generations, **settings})
     train(cfg, folder)
     return folder
 
@@ -103,7 +105,11 @@ def start_long(runs: Path, name: str, *extra: str) -> subprocess.Popen:
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def end(proc: subprocess.Popen) -> None:
+def end(proc: subprocess.Popen, run_dir: Path | None = None) -> None:
+    """Stop a training process (and any process that resumed ``run_dir``)."""
+    if run_dir is not None and (pid := lock_holder(run_dir)) not in (None, proc.pid):
+        os.kill(pid, signal.SIGINT)
+        wait_for(lambda: lock_holder(run_dir) is None, what="the resumed run to stop")
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
         try:
@@ -443,7 +449,7 @@ def test_stop_and_resume_a_run_of_another_process(live, runs):
         rows = read_rows(runs / "long")
         assert [int(x["generation"]) for x in rows] == list(range(1, len(rows) + 1))
     finally:
-        end(proc)
+        end(proc, runs / "long")
 
 
 def test_train_serve_serves_its_run_and_stops_as_ctrl_c(tmp_path):

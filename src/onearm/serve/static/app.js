@@ -74,9 +74,13 @@ function choose(name) {
   if (!name) return;
   $("run-name").textContent = name;
   $("control-msg").textContent = "";
-  runStream = new EventSource("/api/events?run=" + encodeURIComponent(name));
-  runStream.addEventListener("snapshot", (ev) => { run = JSON.parse(ev.data); renderRun(true); });
-  runStream.addEventListener("update", (ev) => {
+  openRunStream(name);
+}
+
+function openRunStream(name) {
+  const es = runStream = new EventSource("/api/events?run=" + encodeURIComponent(name));
+  es.addEventListener("snapshot", (ev) => { run = JSON.parse(ev.data); renderRun(true); });
+  es.addEventListener("update", (ev) => {
     const u = JSON.parse(ev.data);
     if (!run || !run.ready) { run = Object.assign(run || {}, u); renderHead(); return; }
     run.rows.push(...u.rows);
@@ -85,7 +89,11 @@ function choose(name) {
     if ("stroke" in u) run.stroke = u.stroke;
     renderRun(false, "stroke" in u);
   });
-  runStream.addEventListener("error", () => {});
+  // a refused stream (the run not made yet, the server restarting) is tried again
+  es.addEventListener("error", () => {
+    if (es.readyState === EventSource.CLOSED)
+      setTimeout(() => { if (runStream === es && selected === name) openRunStream(name); }, 1000);
+  });
 }
 
 function fromHash() {
@@ -190,7 +198,7 @@ function drawPanels(canvas, panels, xmax) {
 }
 
 function drawPanel(ctx, p, x0, y0, w, h, xmax, last) {
-  const L = 48, R = 8, T = p.title ? 18 : 8, B = last ? 30 : 14;
+  const L = 48, R = 8, T = p.title ? 34 : 18, B = last ? 30 : 10;
   const ys = [];
   for (const s of p.lines) for (const q of s.pts) ys.push(q[1]);
   for (const l of p.hlines || []) ys.push(l.y);
@@ -245,8 +253,8 @@ function drawPanel(ctx, p, x0, y0, w, h, xmax, last) {
   items.reverse().forEach(([label, color]) => {
     const tw = ctx.measureText(label).width + 18;
     lx -= tw;
-    ctx.fillStyle = color; ctx.fillRect(lx, y0 + T + 4, 10, 4);
-    ctx.fillStyle = "#1d2430"; ctx.fillText(label, lx + 13, y0 + T + 6);
+    ctx.fillStyle = color; ctx.fillRect(lx, y0 + T - 11, 10, 4);
+    ctx.fillStyle = "#1d2430"; ctx.fillText(label, lx + 13, y0 + T - 9);
   });
 }
 

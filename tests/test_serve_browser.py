@@ -1,0 +1,259 @@
+"""onearm serve in a real browser: headless Chromium (Debian's chromium package) driven by
+Playwright against a real server on 127.0.0.1, while runs are written with the real RunLog
+or trained by real ``onearm train`` processes.
+
+With ONEARM_SCREENSHOT set, also writes docs/img/serve.png (the README's picture)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("starlette", reason="needs the serve extra: pip install 'onearm[serve]'")
+pytest.importorskip("uvicorn", reason="needs the serve extra: pip install 'onearm[serve]'")
+pw = pytest.importorskip("playwright.sync_api",
+                         reason="needs Playwright's Python package: pip install playwright")
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+if not os.access(CHROMIUM, os.X_OK):
+    pytest.skip("needs the chromium browser: apt-get install chromium (scripts/test installs "
+                "it when run as root)", allow_module_level=True)
+
+from test_serve import Replay, end, make_run, start_long, wait_for  # noqa: E402
+
+from onearm.cli.serve import Server, bind  # noqa: E402
+from onearm.learner.runlog import lock_holder, mark_stopped  # noqa: E402
+
+
+ROOT = Path(__file__).resolve().parents[1]
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+WAIT_MS = 15_000
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with pw.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    return make_run(tmp_path_factory.mktemp("src") / "done", generations=12)
+
+
+@pytest.fixture
+def runs(tmp_path) -> Path:
+    root = tmp_path / "runs"
+    root.mkdir()
+    return root
+
+
+@pytest.fixture
+def live(runs):
+    server = Server(runs, None, bind("127.0.0.1", 0), "127.0.0.1").start()
+    yield server
+    server.stop()
+
+
+def base(server) -> str:
+    return server.url.split("/?")[0]
+
+
+def open_page(browser, url: str):
+    page = browser.new_context(viewport={"width": 1280, "height": 900}).new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url)
+    page.errors = errors
+    return page
+
+
+def state_of(page) -> str | None:
+    return page.get_attribute("#run", "data-state")
+
+
+def wait_state(page, state: str):
+    page.wait_for_selector(f'#run[data-state="{state}"]', timeout=WAIT_MS)
+
+
+def wait_rows(page, n: int):
+    page.wait_for_function(
+        """n => document.querySelector('#evolution').dataset.points == String(n)
+              && document.querySelector('#errors').dataset.points == String(n)""",
+        arg=n, timeout=WAIT_MS)
+
+
+def last_table_generation(page) -> str:
+    return page.eval_on_selector("#table tbody", "b => b.rows.length ? "
+                                 "b.rows[b.rows.length - 1].cells[0].textContent : ''")
+
+
+def test_the_run_list_shows_each_state(browser, live, runs, finished):
+    make_run(runs / "conv", generations=200)
+    shutil.copytree(finished, runs / "notc")
+    going = Replay(finished, runs / "going")
+    going.step(2)
+    for name, reason in (("stop", "stopped"), ("fault", "hardware_fault")):
+        r = Replay(finished, runs / name)
+        r.step(3)
+        r.close()
+        mark_stopped(runs / name, reason, "IMU lost" if reason == "hardware_fault" else "Ctrl-C")
+    (runs / "not-a-run").mkdir()
+    page = open_page(browser, live.url)
+    try:
+        for name, state in (("conv", "converged"), ("notc", "not_converged"),
+                            ("going", "running"), ("stop", "stopped"),
+                            ("fault", "hardware_fault")):
+            page.wait_for_selector(f'#run-list li[data-run="{name}"][data-state="{state}"]',
+                                   timeout=WAIT_MS)
+        assert page.locator("#run-list li").count() == 5
+        page.click('#run-list li[data-run="fault"]')
+        wait_state(page, "hardware_fault")
+        assert page.text_content("#run-why") == "IMU lost"
+        assert page.is_enabled("#resume") and not page.is_enabled("#stop")
+        going.close()  # the list follows: going is no longer running
+        page.wait_for_selector('#run-list li[data-run="going"][data-state="stopped"]',
+                               timeout=WAIT_MS)
+        assert page.errors == []
+    finally:
+        going.close()
+        page.context.close()
+
+
+def test_the_table_and_figures_fill_as_generations_land(browser, live, runs, finished):
+    rep = Replay(finished, runs / "going")
+    page = open_page(browser, f"{live.url}#run=going")
+    try:
+        wait_state(page, "running")
+        wait_rows(page, 0)
+        before = page.eval_on_selector("#evolution", "c => c.toDataURL()")
+        for g in range(1, 8):
+            rep.step()
+            wait_rows(page, g)
+            assert last_table_generation(page) == str(g)
+            page.wait_for_selector(f'#stroke[data-generation="{g}"]', timeout=WAIT_MS)
+        # the table keeps the paper's rows: 1-5 and the last
+        assert page.eval_on_selector_all("#table tbody tr", "rs => rs.map(r => r.cells[0]"
+                                         ".textContent)") == ["1", "2", "3", "4", "5", "7"]
+        assert page.eval_on_selector("#evolution", "c => c.toDataURL()") != before
+        assert "shoulder" in page.text_content("#stroke-caption")
+        rep.finish()
+        wait_state(page, "not_converged")
+        wait_rows(page, 12)
+        assert "not converged after 12 generations" in page.text_content("#summary")
+        assert page.errors == []
+    finally:
+        rep.close()
+        page.context.close()
+
+
+def test_stop_needs_the_token_then_resume_continues(browser, live, runs):
+    proc = start_long(runs, "long")
+    page = open_page(browser, base(live) + "/#run=long")  # no token in the address
+    try:
+        wait_for(lambda: lock_holder(runs / "long") == proc.pid, what="the run to start")
+        wait_state(page, "running")
+        page.click("#stop")
+        page.wait_for_selector("#control-msg.error", timeout=WAIT_MS)
+        assert "token" in page.text_content("#control-msg")
+        assert proc.poll() is None and state_of(page) == "running"
+        page.fill("#token", live.token)
+        page.dispatch_event("#token", "change")
+        page.click("#stop")
+        wait_state(page, "stopped")
+        assert proc.wait(20) == 130  # ended as Ctrl-C ends it: records complete
+        rows = page.get_attribute("#evolution", "data-points")
+        page.click("#resume")
+        wait_state(page, "running")
+        page.wait_for_function("n => +document.querySelector('#evolution').dataset.points > n",
+                               arg=int(rows), timeout=WAIT_MS)
+        page.click("#stop")
+        wait_state(page, "stopped")
+        assert page.errors == []
+    finally:
+        end(proc, runs / "long")
+        page.context.close()
+
+
+def test_a_run_with_torn_records(browser, live, runs, finished):
+    rep = Replay(finished, runs / "torn")
+    rep.step(4)
+    csv_path, nets = runs / "torn" / "generations.csv", runs / "torn" / "networks.jsonl"
+    row5 = (finished / "generations.csv").read_text().splitlines()[5] + "\n"
+    with open(csv_path, "a") as f:
+        f.write(row5[:17])  # killed mid-line
+    with open(nets, "a") as f:
+        f.write('{"generation": 5, "netw')
+    page = open_page(browser, f"{live.url}#run=torn")
+    try:
+        wait_rows(page, 4)
+        assert last_table_generation(page) == "4"
+        page.wait_for_selector('#stroke[data-generation="4"]', timeout=WAIT_MS)
+        with open(csv_path, "a") as f:
+            f.write(row5[17:])  # the rest of the line lands
+        wait_rows(page, 5)
+        assert last_table_generation(page) == "5"
+        assert page.errors == []
+    finally:
+        rep.close()
+        page.context.close()
+
+
+def hub_clients(server, key: str) -> int:
+    ch = server.app.state.hub.channels.get(key)
+    return 0 if ch is None else len(ch.queues)
+
+
+def test_twenty_clients_at_once_and_one_that_drops(browser, live, runs, finished):
+    rep = Replay(finished, runs / "many")
+    rep.step(1)
+    pages = [open_page(browser, f"{live.url}#run=many") for _ in range(20)]
+    try:
+        for p in pages:
+            wait_rows(p, 1)
+        wait_for(lambda: hub_clients(live, "many") == 20, what="20 clients")
+        rep.step(2)
+        for p in pages:
+            wait_rows(p, 3)
+        gone = pages.pop()
+        gone.context.close()  # a client that drops without a word
+        wait_for(lambda: hub_clients(live, "many") == 19, what="the dropped client to go")
+        rep.step()
+        for p in pages:
+            wait_rows(p, 4)
+            assert p.errors == []
+    finally:
+        rep.close()
+        for p in pages:
+            p.context.close()
+
+
+@pytest.mark.skipif(not os.environ.get("ONEARM_SCREENSHOT"),
+                    reason="set ONEARM_SCREENSHOT=1 to write docs/img/serve.png")
+def test_screenshot_for_the_readme(browser, runs, tmp_path):
+    pytest.importorskip("mujoco", reason="the screenshot shows a crawl in the simulator")
+    src = make_run(tmp_path / "crawl", generations=6, task="crawl", robot="sim")
+    shutil.copytree(src, runs / "crawl-done")
+    rep = Replay(src, runs / "crawl-sim-seed0")
+    rep.step(4)
+    server = Server(runs, None, bind("127.0.0.1", 0), "127.0.0.1").start()
+    page = open_page(browser, f"{server.url}#run=crawl-sim-seed0")
+    try:
+        wait_rows(page, 4)
+        page.wait_for_selector('#stroke[data-generation="4"]', timeout=WAIT_MS)
+        page.wait_for_function("() => document.querySelector('#stroke').dataset.frame == "
+                               "String(strokeAnim.st.key)", timeout=WAIT_MS)
+        page.evaluate("() => { if (strokeAnim) cancelAnimationFrame(strokeAnim.raf); "
+                      "strokeAnim = null; }")
+        out = ROOT / "docs" / "img" / "serve.png"
+        page.screenshot(path=str(out), clip={"x": 0, "y": 0, "width": 1280, "height": 900})
+        assert out.stat().st_size > 10_000
+    finally:
+        rep.close()
+        page.context.close()
+        server.stop()
