@@ -445,7 +445,9 @@ def test_stop_and_resume_a_run_of_another_process(live, runs):
         r = httpx.post(f"{base}/api/stop", json={"run": "long", "token": live.token})
         assert r.status_code == 202
         wait_for(lambda: run_state(runs / "long")[0] == "stopped", what="the second stop")
-        assert "continue with onearm train --resume" in (runs / "long" / "serve-resume.log").read_text()
+        log = runs / "long" / "serve-resume.log"  # the child's output, once it has ended
+        wait_for(lambda: "continue with onearm train --resume" in log.read_text(),
+                 what="the resumed run's message")
         rows = read_rows(runs / "long")
         assert [int(x["generation"]) for x in rows] == list(range(1, len(rows) + 1))
     finally:
