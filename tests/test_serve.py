@@ -242,10 +242,14 @@ def test_watch_sends_rows_once_and_skips_a_torn_line(tmp_path, finished):
     ch = w.poll()
     assert [r[0] for r in ch["rows"]] == ["1", "2"] and ch["stroke"]["generation"] == 2
     assert ch["table"]["rows"][-1][0] == "2"
+    rep.step(2)  # soon after: the rows come at once, the stroke (throttled) soon after
+    assert [r[0] for r in w.poll()["rows"]] == ["3", "4"]
+    wait_for(lambda: w.poll() is not None and w.stroke["generation"] == 4, timeout=5,
+             what="the last stroke")
     with open(tmp_path / "r" / "generations.csv", "a") as f:
-        f.write("3,41.2")  # torn mid-line
+        f.write("5,41.2")  # torn mid-line
     ch = w.poll()
-    assert ch["rows"] == [] and w.snapshot()["generations"] == 2
+    assert ch["rows"] == [] and w.snapshot()["generations"] == 4
     rep.close()
 
 

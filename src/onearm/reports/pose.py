@@ -152,13 +152,30 @@ def circle_xz(center_xz, r: float, s: Stroke, i: int) -> np.ndarray:
 
 
 
-def side_view(s: Stroke, i: int) -> dict[str, list[list[float]]]:
-    """The side view (x-z, m) of sample ``i`` of a stroke as polygons and the arm polyline:
-    body, servo, wheel, caster (closed outlines), arm (shoulder, elbow, tip)."""
-    def pts(a: np.ndarray) -> list[list[float]]:
-        return [[round(float(x), 5), round(float(z), 5)] for x, z in a]
+def side_views(s: Stroke, samples: list[int]) -> dict[str, list]:
+    """The side view (x-z, m, rounded to 0.1 mm) of the chosen samples of a stroke, as
+    :func:`side_xz` and :func:`circle_xz` draw them, worked out for all samples at once:
+    per sample the closed outlines ``body``, ``servo``, ``wheel``, ``caster`` and the arm
+    polyline ``arm`` (shoulder, elbow, tip)."""
+    idx = np.asarray(samples, dtype=int)
+    p, y = np.deg2rad(s.pitch_deg[idx]), np.deg2rad(s.yaw_deg[idx])
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    zero, one = np.zeros_like(p), np.ones_like(p)
+    ry = np.stack([np.stack([cp, zero, sp], -1), np.stack([zero, one, zero], -1),
+                   np.stack([-sp, zero, cp], -1)], -2)
+    rz = np.stack([np.stack([cy, -sy, zero], -1), np.stack([sy, cy, zero], -1),
+                   np.stack([zero, zero, one], -1)], -2)
+    rot_n = rz @ ry  # (n, 3, 3), as rot() per sample
+    a = np.linspace(0, 2 * np.pi, 25)
 
-    arm = np.array([s.shoulder[i], s.elbow[i], s.tip[i]])[:, [0, 2]]
-    return {"body": pts(side_xz(BODY_XZ, s, i)), "servo": pts(side_xz(SERVO_XZ, s, i)),
-            "wheel": pts(circle_xz(*WHEEL, s, i)), "caster": pts(circle_xz(*CASTER, s, i)),
-            "arm": pts(arm)}
+    def shape(xz) -> list:
+        pts = np.array([(x, 0.0, z) for x, z in xz])
+        w = np.einsum("nij,pj->npi", rot_n, pts) + s.chassis[idx][:, None, :]
+        return np.round(w[..., [0, 2]], 4).tolist()
+
+    def circle(center, r: float) -> list:
+        return shape([(center[0] + r * math.cos(t), center[1] + r * math.sin(t)) for t in a])
+
+    arm = np.stack([s.shoulder[idx], s.elbow[idx], s.tip[idx]], 1)[..., [0, 2]]
+    return {"body": shape(BODY_XZ), "servo": shape(SERVO_XZ), "wheel": circle(*WHEEL),
+            "caster": circle(*CASTER), "arm": np.round(arm, 4).tolist()}

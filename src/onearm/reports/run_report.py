@@ -48,7 +48,10 @@ def table_cells(meta: dict, rows: list[dict[str, str]]) -> tuple[list[str], list
         return head, []
     last = int(rows[-1]["generation"])
     wanted = [g for g in PAPER_ROWS if g < last] + [last]
-    by_gen = {int(r["generation"]): r for r in rows}
+    # generation g is row g - 1 in a run's records; looked up only if that does not hold
+    dense = all(rows[g - 1]["generation"] == str(g) for g in wanted if g <= len(rows))
+    by_gen = ({g: rows[g - 1] for g in wanted} if dense and last == len(rows)
+              else {int(r["generation"]): r for r in rows})
     return head, [[str(g)] + [_cell(by_gen[g][c]) for c in cols[1:]] for g in wanted]
 
 

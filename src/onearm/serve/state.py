@@ -20,13 +20,20 @@ import json
 import math
 import os
 import re
+import time
 from pathlib import Path
 from typing import Any
 
 from onearm.errors import BadInput
 from onearm.learner.runlog import CONFIG, CSV, LOCK, NETS, RESULT, STOP, lock_holder
 from onearm.reports.figures import _tolerances
-from onearm.reports.pose import PLATE_XY, pose_of_angles, record_strokes, side_view
+from onearm.reports.pose import (
+    PLATE_XY,
+    arm_geometry,
+    make_stroke,
+    pose_of_angles,
+    side_views,
+)
 from onearm.reports.records import Tail, load_meta, load_result, rows_of_lines
 from onearm.reports.run_report import summary, table_cells
 
@@ -34,6 +41,9 @@ from onearm.reports.run_report import summary, table_cells
 REPORT_FILES = ("evolution.png", "errors.png", "crawl.gif", "crawl.mp4", "frames.png")
 #: At most this many frames of the last stroke are sent to the page.
 STROKE_FRAMES = 40
+#: The last stroke is read and drawn again at most this often (s): its record is the
+#: biggest line of a run (~50 kB of traces in the simulator); a real stroke takes ~1.1 s.
+STROKE_EVERY_S = 0.5
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,199}")
 STATES = ("running", "converged", "not_converged", "stopped", "hardware_fault")
 
@@ -159,10 +169,12 @@ def stroke_view(rec: dict[str, Any], row: dict[str, str] | None) -> dict[str, An
     """The last main stroke of a generation's record as side-view frames (m) for the page:
     the traced stroke subsampled to at most STROKE_FRAMES frames, or the arm held at the
     measured angles for a robot that traces no motion."""
-    strokes = record_strokes(rec)
-    main = [s for s in strokes if s.kind == "main"] or strokes
+    main = [d for d in rec.get("strokes", []) if (d.get("trace") or {}).get("time_s")]
+    main = [d for d in main if d.get("kind") == "main"] or main[-1:]
     if main:
-        s = main[-1]
+        tr = main[-1]["trace"]
+        s = make_stroke(int(rec["generation"]), main[-1], 0, tr,
+                        None if "tip_xyz_m" in tr else arm_geometry())
     else:
         angles = rec.get("angles_deg") or []
         if len(angles) < 2 or any(a is None for a in angles[:2]):
@@ -173,6 +185,7 @@ def stroke_view(rec: dict[str, Any], row: dict[str, str] | None) -> dict[str, An
     if idx[-1] != s.n - 1:
         idx.append(s.n - 1)
     key = s.key_sample()
+    views = side_views(s, idx)
 
     def num(k: str) -> float | None:
         try:
@@ -182,10 +195,10 @@ def stroke_view(rec: dict[str, Any], row: dict[str, str] | None) -> dict[str, An
         return v if v is None or math.isfinite(v) else None
 
     return {"generation": s.generation, "traced": s.n > 1, "posed": s.posed,
-            "frames": [{**side_view(s, i), "t": round(float(s.t[i]), 3),
+            "frames": [{**{k: v[j] for k, v in views.items()}, "t": round(float(s.t[i]), 3),
                         "contact": bool(s.contact[i]),
                         "servo_deg": [round(float(v), 2) for v in s.servo_deg[i]],
-                        "x": round(float(s.chassis[i, 0]), 5)} for i in idx],
+                        "x": round(float(s.chassis[i, 0]), 5)} for j, i in enumerate(idx)],
             "key": idx.index(min(idx, key=lambda i: abs(i - key))),
             "angles_deg": [num("servo1_deg"), num("servo2_deg")],
             "dx_cm": num("dx_cm"), "true_dx_cm": num("true_dx_cm"),
@@ -209,6 +222,8 @@ class RunWatch:
         self._csv = Tail(folder / CSV)
         self._nets = Tail(folder / NETS)
         self._stat: tuple = ()
+        self._stroke_at = -math.inf
+        self._stroke_due = False
 
     def _signature(self) -> tuple:
         sig = []
@@ -227,8 +242,14 @@ class RunWatch:
         sig = self._signature()
         state = run_state(self.folder) if is_run(self.folder) else ("starting", "")
         report = self._report_files()
-        if sig == self._stat and state == self.state and report == self.report:
+        now = time.monotonic()
+        stroke_now = self._stroke_due and now - self._stroke_at >= STROKE_EVERY_S
+        if (sig == self._stat and state == self.state and report == self.report
+                and not stroke_now):
             return None
+        if sig[2] != (self._stat[2] if self._stat else None):
+            self._stroke_due = True
+        stroke_now = self._stroke_due and now - self._stroke_at >= STROKE_EVERY_S
         self._stat = sig
         out: dict[str, Any] = {"reset": False, "rows": []}
         if self.meta is None:
@@ -253,7 +274,12 @@ class RunWatch:
             plot = [[r.get(c, "") for c in cols] for r in new]
             self.plot_rows += plot
             out["rows"] = plot
-        nets, restarted = self._nets.read(keep_last_only=True)
+        nets = []
+        if stroke_now:  # only the last complete line, read backwards from the end
+            nets, _ = self._nets.read(keep_last_only=True)
+            self._stroke_due = False
+            if nets:
+                self._stroke_at = now
         if nets:
             try:
                 rec = json.loads(nets[-1])
