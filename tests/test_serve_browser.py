@@ -233,6 +233,28 @@ def test_twenty_clients_at_once_and_one_that_drops(browser, live, runs, finished
             p.context.close()
 
 
+def test_report_figures_and_animation_appear_once_made(browser, live, runs, tmp_path):
+    pytest.importorskip("mujoco", reason="the animation needs a run in the simulator")
+    pytest.importorskip("matplotlib", reason="the report figures need matplotlib")
+    from onearm.reports.animate import animate
+    from onearm.reports.run_report import report
+
+    make_run(runs / "sim", generations=2, task="crawl", robot="sim", explore_strokes=2)
+    page = open_page(browser, f"{live.url}#run=sim")
+    try:
+        wait_rows(page, 2)
+        assert page.is_hidden("#report-section")
+        report(runs / "sim")
+        animate(runs / "sim", max_frames=20)
+        for name in ("evolution.png", "errors.png", "crawl.gif"):
+            page.wait_for_function(
+                "n => { const i = document.querySelector(`#report img[data-name='${n}']`);"
+                " return i && i.complete && i.naturalWidth > 100; }", arg=name, timeout=WAIT_MS)
+        assert page.errors == []
+    finally:
+        page.context.close()
+
+
 @pytest.mark.skipif(not os.environ.get("ONEARM_SCREENSHOT"),
                     reason="set ONEARM_SCREENSHOT=1 to write docs/img/serve.png")
 def test_screenshot_for_the_readme(browser, runs, tmp_path):

@@ -123,6 +123,11 @@ class Server:
         return self
 
     def stop(self) -> None:
+        """End the server; pages still watching get the run's last state first."""
+        from onearm.serve.app import POLL_S
+
+        if self.thread is not None and self.app.state.hub.channels:
+            time.sleep(3 * POLL_S)
         self.server.should_exit = True
         if self.thread is not None:
             self.thread.join(5)
