@@ -527,3 +527,31 @@ def test_an_unreadable_runs_folder_is_bad_input(capsys, tmp_path):
 def test_unreadable_runs_folder_for_root_too(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(os, "access", lambda path, mode: False)
     assert "not readable" in one_line_exit_2(capsys, "serve", str(tmp_path))
+
+
+def test_onearm_serve_prints_its_address_serves_and_ends_on_ctrl_c(runs):
+    proc = subprocess.Popen([sys.executable, "-m", "onearm", "serve", str(runs), "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith(f"onearm serve: runs in {runs.resolve()} at http://127.0.0.1:")
+        url = line.split(" at ")[1].strip()
+        assert len(url.split("?token=")[1]) >= 32
+        r = httpx.get(url.split("/?")[0] + "/api/runs")
+        assert [x["name"] for x in r.json()["runs"]] == ["done"]
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(15) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_one_run_folder_is_served_alone(runs):
+    from onearm.cli.serve import parse_address, runs_root
+
+    assert runs_root(runs / "done") == (runs.resolve(), "done")
+    assert runs_root(runs) == (runs.resolve(), None)
+    assert parse_address("8080") == ("127.0.0.1", 8080)
+    assert parse_address("0.0.0.0:80") == ("0.0.0.0", 80)
+    assert parse_address("[::1]:9000") == ("::1", 9000)
