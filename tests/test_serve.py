@@ -496,8 +496,9 @@ def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path, runs):
     half.mkdir()
     (half / "generations.csv").write_text("generation\n")
     assert "not a run" in one_line_exit_2(capsys, "serve", str(half))
-    for port in ("70000", "-1", "http"):
+    for port in ("70000", "-1"):
         assert "out of range" in one_line_exit_2(capsys, "serve", str(runs), "--port", port)
+    assert "not a port number" in one_line_exit_2(capsys, "serve", str(runs), "--port", "http")
     busy = bind("127.0.0.1", 0)
     try:
         port = str(busy.getsockname()[1])

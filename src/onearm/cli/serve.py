@@ -40,7 +40,8 @@ def _port(text: str) -> int:
     try:
         port = int(text)
     except ValueError:
-        port = -1
+        raise BadInput(f"port {text!r} is not a port number: give a port from 1 to 65535 "
+                       "(0 picks a free one)") from None
     if not 0 <= port <= 65535:
         raise BadInput(f"port {text!r} is out of range: give a port from 1 to 65535 "
                        "(0 picks a free one)")

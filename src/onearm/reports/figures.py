@@ -55,7 +55,7 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
 
     cols = meta["columns"]
     err_cols = cols[3:cols.index("loss")]
-    tols = _tolerances(cfg, err_cols)
+    tols = tolerances(cfg, err_cols)
     fig, axes = plt.subplots(len(err_cols) if physical else 1, 1, squeeze=False, sharex=True,
                              figsize=(7, 3.2 * len(err_cols) if physical else 4.2))
     for i, (c, marker) in enumerate(zip(err_cols, ("o", "s", "^", "v"))):
@@ -75,7 +75,8 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
     return paths
 
 
-def _tolerances(cfg: dict, err_cols: list[str]) -> dict[str, float]:
+def tolerances(cfg: dict, err_cols: list[str]) -> dict[str, float]:
+    """The tolerance band of each error column (the crawl's heading has its own)."""
     out = {}
     for c in err_cols:
         if c == "error_heading_deg" and cfg["task"] == "crawl":

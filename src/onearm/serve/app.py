@@ -45,6 +45,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from onearm.errors import BadInput
+from onearm.learner.runlog import lock_holder
 from onearm.serve.state import REPORT_FILES, RunWatch, is_run, list_runs, run_folder, run_state
 
 #: Seconds between two looks at a watched run's files (and at the run list: LIST_EVERY).
@@ -128,11 +129,9 @@ class Hub:
             ch.queues.discard(q)
 
     async def _run(self, key: str, ch: _Channel) -> None:
-        n = 0
         try:
             while ch.queues and not self.closed:
                 await asyncio.sleep(POLL_S * (LIST_EVERY if key == "" else 1))
-                n += 1
                 msg = ch.poll()
                 if msg is None:
                     continue
@@ -277,8 +276,6 @@ def create_app(root: str | Path, token: str, only: str | None = None) -> Starlet
 
     async def stop(request: Request) -> Response:
         name, folder = posted_run(await form(request))
-        from onearm.learner.runlog import lock_holder
-
         pid = lock_holder(folder)
         if pid is None:
             return _error(409, f"run {name!r} is not running: nothing to stop")

@@ -26,7 +26,7 @@ from typing import Any
 
 from onearm.errors import BadInput
 from onearm.learner.runlog import CONFIG, CSV, LOCK, NETS, RESULT, STOP, lock_holder
-from onearm.reports.figures import _tolerances
+from onearm.reports.figures import tolerances
 from onearm.reports.pose import (
     PLATE_XY,
     arm_geometry,
@@ -157,7 +157,7 @@ def figure_spec(meta: dict) -> dict[str, Any]:
     cfg, cols = meta["config"], meta["columns"]
     err = cols[3:cols.index("loss")]
     req = cfg.get("required_dx_cm") if cfg.get("task") == "crawl" else None
-    return {"errors": err, "tolerances": _tolerances(cfg, err),
+    return {"errors": err, "tolerances": tolerances(cfg, err),
             "target": cfg.get("target") if cfg.get("task") == "target" else None,
             "required_dx_cm": req, "tolerance": cfg.get("tolerance"),
             "physical": "dx_cm" in cols,
