@@ -27,6 +27,7 @@ import asyncio
 import contextlib
 import hmac
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -58,6 +59,7 @@ QUEUE_MAX = 64
 MAX_BODY = 16 * 1024
 RESUME_LOG = "serve-resume.log"
 _MEDIA = {".png": "image/png", ".gif": "image/gif", ".mp4": "video/mp4"}
+log = logging.getLogger("onearm.serve")
 
 
 def sse(event: str, data: Any) -> str:
@@ -132,7 +134,11 @@ class Hub:
         try:
             while ch.queues and not self.closed:
                 await asyncio.sleep(POLL_S * (LIST_EVERY if key == "" else 1))
-                msg = ch.poll()
+                try:
+                    msg = ch.poll()
+                except Exception as exc:  # records being rewritten, a file unreadable...
+                    log.warning("onearm serve: reading %r failed (%s); trying again", key, exc)
+                    continue
                 if msg is None:
                     continue
                 text = sse(*msg)
