@@ -223,7 +223,7 @@ function drawPanel(ctx, p, x0, y0, w, h, xmax, last) {
   if (last) ctx.fillText("generation", x0 + L + (w - L - R) / 2, y0 + h - 13);
   ctx.save(); ctx.translate(x0 + 10, y0 + T + (h - T - B) / 2); ctx.rotate(-Math.PI / 2);
   ctx.fillText(p.ylabel || "", 0, -6); ctx.restore();
-  if (p.title) { ctx.textAlign = "left"; ctx.fillStyle = "#1d2430"; ctx.fillText(p.title, x0 + L, y0 + 3); }
+  if (p.title) { ctx.textAlign = "left"; ctx.fillStyle = "#1d2430"; ctx.fillText(p.title, x0 + L, y0 + 3, w - L - R); }
   for (const b of p.bands || []) {
     ctx.fillStyle = "rgba(44,160,44,0.15)";
     ctx.fillRect(X(xlo), Y(b.hi), X(xhi) - X(xlo), Y(b.lo) - Y(b.hi));
