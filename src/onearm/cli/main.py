@@ -17,9 +17,11 @@ from onearm import __version__
 from onearm.cli.progress import ProgressLine, bar
 from onearm.cli import logs
 from onearm.cli.options import add_setting_flags, given_settings
+from onearm.cli.serve import serve_in_thread
 from onearm.config import RunConfig, field_names, load_toml
-from onearm.errors import BadInput, OnearmError
+from onearm.errors import BadInput, HardwareError, OnearmError
 from onearm.learner.loop import train
+from onearm.learner.runlog import mark_stopped
 from onearm.reports.run_report import report
 from onearm.stopping import sigterm_raises
 
@@ -43,6 +45,8 @@ def _add_train(sub) -> None:
     p.add_argument("--out", metavar="DIR", help="new run directory (default runs/<name>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--serve", metavar="[HOST:]PORT", help="serve the live page of this run "
+                   "(onearm serve) from this process, on 127.0.0.1 unless HOST is given")
 
 
 def _add_report(sub) -> None:
@@ -74,7 +78,7 @@ def parser() -> argparse.ArgumentParser:
 #: Modules that add subcommands: each has ``add_commands(subparsers) -> {name: handler}``,
 #: where ``handler(args) -> exit code``. They must import nothing heavy at module level.
 COMMAND_MODULES: tuple[str, ...] = ("onearm.cli.hardware", "onearm.cli.sweep", "onearm.cli.animate",
-                                     "onearm.cli.reach")
+                                     "onearm.cli.reach", "onearm.cli.serve")
 
 
 def _config_from_args(args) -> RunConfig:
@@ -117,13 +121,24 @@ def _cmd_train(args) -> int:
         config = _config_from_args(args)
         run_dir, resume = Path(args.out) if args.out else _default_out(config), False
     line = ProgressLine(sys.stderr.isatty() and not args.quiet)
+    server = None
+    if args.serve:
+        server = serve_in_thread(args.serve, run_dir)
     try:
         result = train(config, run_dir, resume=resume, progress=_train_progress(line))
     except KeyboardInterrupt:
         line.end()
+        mark_stopped(run_dir, "stopped", "stopped by Ctrl-C, SIGTERM or the live page")
         print(f"onearm: stopped; every completed generation is recorded in {run_dir}: "
               f"continue with onearm train --resume {run_dir}", file=sys.stderr)
         return 130
+    except HardwareError as exc:
+        line.end()
+        mark_stopped(run_dir, "hardware_fault", str(exc))
+        raise
+    finally:
+        if server is not None:
+            server.stop()
     line.end()
     return _print_result(result)
 
