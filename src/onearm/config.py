@@ -185,6 +185,14 @@ class RunConfig:
 
         _choice("optimizer", self.optimizer, tuple(OPTIMIZERS))
         _choice("schedule", self.schedule, tuple(SCHEDULES))
+        if not isinstance(self.emulate, bool):
+            raise BadInput(f"emulate {_shown(self.emulate)} is invalid: give true or false")
+        if self.emulate and self.robot != "pi":
+            raise BadInput(f"--emulate is for --robot pi (the Pi's devices emulated), not "
+                           f"--robot {self.robot}: drop --emulate, or give --robot pi")
+        if self.robot_config is not None and self.robot != "pi":
+            raise BadInput(f"--robot-config is for --robot pi, not --robot {self.robot}: drop "
+                           "it, or give --robot pi")
         return self
 
     def to_dict(self) -> dict[str, Any]:
@@ -241,9 +249,14 @@ def load_json_config(path: str | Path) -> RunConfig:
 
 
 # -- validation helpers ------------------------------------------------------------------
+def _shown(v: Any) -> str:
+    """A value as the user wrote it: TOML's true/false rather than Python's True/False."""
+    return ("true" if v else "false") if isinstance(v, bool) else repr(v)
+
+
 def _number(name: str, v: Any, example: str) -> None:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise BadInput(f"{name} {v!r} is invalid: give a finite number, e.g. {example}")
+        raise BadInput(f"{name} {_shown(v)} is invalid: give a finite number, e.g. {example}")
 
 
 def _positive(name: str, v: Any, example: str) -> None:
@@ -254,7 +267,8 @@ def _positive(name: str, v: Any, example: str) -> None:
 
 def _int(name: str, v: Any, lo: int, example: str) -> None:
     if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise BadInput(f"{name} {v!r} is invalid: give a whole number >= {lo}, e.g. {example}")
+        raise BadInput(f"{name} {_shown(v)} is invalid: give a whole number >= {lo}, "
+                       f"e.g. {example}")
 
 
 def _choice(name: str, v: Any, choices: tuple[str, ...]) -> None:

@@ -41,11 +41,13 @@ class MissingExtra(OnearmError):
 
 
 def require(module: str, extra: str):
-    """Import ``module`` or raise :class:`MissingExtra` naming ``pip install 'onearm[extra]'``."""
+    """Import ``module`` or raise :class:`MissingExtra` naming how to install the extra
+    (onearm is installed from its clone, not from a package index)."""
 
     try:
         return importlib.import_module(module)
-    except ImportError as exc:  # pragma: no cover - depends on the install
+    except ImportError as exc:
         raise MissingExtra(
-            f"{module} is not installed: install it with pip install 'onearm[{extra}]'"
+            f"{module} is not installed: in the onearm clone run pip install -e '.[{extra}]', "
+            "or use bash scripts/run, which installs what a command needs"
         ) from exc

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Callable
 
 from onearm.config import load_toml
@@ -15,6 +17,10 @@ from onearm.hardware.calibration import (
 )
 from onearm.hardware.check import check_hardware
 from onearm.robots.pi.robot import PiRobot
+
+
+#: The board's name on a Raspberry Pi ("Raspberry Pi 3 Model B Rev 1.2").
+MODEL_FILE = "/proc/device-tree/model"
 
 
 def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
@@ -55,12 +61,37 @@ def _check(args) -> int:
 
     bus, address = _imu_address(args.robot_config)
     findings = check_hardware(i2c_bus=bus, i2c_dev=f"/dev/i2c-{bus}", address=address)
+    other = _not_a_pi()
+    if other:
+        print(f"{other}: onearm check looks for what the robot needs on the Pi it is wired "
+              "to; run it there. Here:")
     if not findings:
         print(f"I2C bus {bus}, MPU6050 at {address:#04x} and the PWM overlay: all found")
         return 0
     for f in findings:
         print(f)
     return 4
+
+
+def _ask(prompt: str) -> str:
+    """``input``, or BadInput when there is no one to answer (standard input closed)."""
+    try:
+        return input(prompt)
+    except EOFError:
+        print(file=sys.stdout)
+        raise BadInput("calibrate asks you to confirm each servo pose, but standard input is "
+                       "closed: run it in a terminal, or give --yes to confirm every pose") from None
+
+
+def _not_a_pi(model_file: str = MODEL_FILE) -> str | None:
+    """Why this machine is not a Raspberry Pi (None if it is one)."""
+    try:
+        model = Path(model_file).read_bytes().decode(errors="replace").strip("\x00\n ")
+    except OSError:
+        return f"this machine is not a Raspberry Pi ({model_file} is missing)"
+    if "raspberry pi" not in model.lower():
+        return f"this machine is not a Raspberry Pi (it is a {model!r})"
+    return None
 
 
 def _calibrate(args) -> int:
@@ -74,7 +105,7 @@ def _calibrate(args) -> int:
         robot = emulated_pi_robot(config=args.robot_config)
     else:
         robot = PiRobot.from_config(args.robot_config)
-    ask = (lambda prompt: print(prompt + "y") or "y") if args.yes else input
+    ask = (lambda prompt: print(prompt + "y") or "y") if args.yes else _ask
     with robot:
         bad = []
         for servo in robot.servos:

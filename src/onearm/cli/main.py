@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
+import os
 import signal
 import sys
 import time
@@ -25,7 +27,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports bad input in one line with exit code 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        raise BadInput(f"{self.prog}: {message} (see {self.prog} --help)")
+        raise BadInput(f"{message} (see {self.prog} --help)")
 
 
 def _number(text: str) -> float:
@@ -141,13 +143,27 @@ def _config_from_args(args) -> Any:
 
 
 def _default_out(config) -> Path:
+    """A new, empty ``runs/<task>-<robot>-seed<seed>-<time>-<pid>`` folder, made with one
+    ``mkdir`` (atomic: two runs started in the same second never share a folder)."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = Path("runs") / f"{config.task}-{config.robot}-seed{config.seed}-{stamp}"
-    out, k = base, 1
-    while out.exists():
-        k += 1
-        out = base.with_name(f"{base.name}-{k}")
-    return out
+    base = Path("runs") / f"{config.task}-{config.robot}-seed{config.seed}-{stamp}-{os.getpid()}"
+    Path("runs").mkdir(exist_ok=True)
+    for k in range(1, 1000):
+        out = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            out.mkdir()
+            return out
+        except FileExistsError:
+            continue
+    raise BadInput(f"no free run folder named {str(base)!r}-N: give one with --out")
+
+
+def progress_line(g: int, g_max: int, err) -> str:
+    """``generation g/g_max largest |error| E``: the largest of the errors that have a
+    value (``--distance max`` has no required distance, so no distance error)."""
+    known = [abs(float(e)) for e in err if math.isfinite(float(e))]
+    worst = f"{max(known):8.3f}" if known else "     n/a"
+    return f"generation {g}/{g_max} largest |error| {worst}"
 
 
 class _Bar:
@@ -164,9 +180,7 @@ class _Bar:
         self.last = now
         width = 30
         done = int(width * g / g_max)
-        worst = max(abs(float(e)) for e in err) if len(err) else float("nan")
-        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] generation {g}/{g_max} "
-                         f"largest |error| {worst:8.3f}")
+        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] " + progress_line(g, g_max, err))
         sys.stderr.flush()
 
     def end(self) -> None:
@@ -180,13 +194,22 @@ def _cmd_train(args) -> int:
         if args.config or any(getattr(args, n) is not None for n in TRAIN_FIELDS) or args.out:
             raise BadInput("--resume continues a run with its saved config: give no other "
                            "settings with it")
-        run_dir, config, resume = Path(args.resume), None, True
+        run_dir, config, resume, made = Path(args.resume), None, True, False
     else:
+        if args.out is not None and not args.out.strip():
+            raise BadInput("--out '' is empty: give a directory, e.g. --out runs/mine, or "
+                           "leave --out out for a new runs/<name>")
         config = _config_from_args(args)
+        made = args.out is None
         run_dir, resume = Path(args.out) if args.out else _default_out(config), False
     bar = _Bar(sys.stderr.isatty() and not args.quiet)
     try:
-        result = train(config, run_dir, resume=resume, progress=bar)
+        try:
+            result = train(config, run_dir, resume=resume, progress=bar)
+        except BaseException:
+            if not resume and made and not any(run_dir.iterdir()):
+                run_dir.rmdir()  # the folder this command made, left empty by a refusal
+            raise
     except KeyboardInterrupt:
         bar.end()
         print(f"onearm: stopped; every completed generation is recorded in {run_dir}: "
@@ -248,6 +271,19 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"onearm: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # a path the system refuses: bad input, named with the fix
+        if debug:
+            raise
+        print(f"onearm: error: {os_error_message(exc)}", file=sys.stderr)
+        return BadInput.exit_code
+
+
+def os_error_message(exc: OSError) -> str:
+    """One line for an OS error on a path: the path, what the system said, the fix."""
+    where = f"{str(exc.filename)!r}: " if exc.filename is not None else ""
+    what = exc.strerror or exc.__class__.__name__
+    return (f"{where}{what.lower()}: give a path in a folder you can write to (or read, for "
+            "an input file)")
 
 
 def entry() -> None:

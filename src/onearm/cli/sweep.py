@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
+import re
 import sys
 import time
 from typing import Any
 
 from onearm.config import load_toml
-from onearm.errors import BadInput
+from onearm.errors import BadInput, require
 from onearm.studies.grid import AXES, make_grid
 from onearm.studies.report import study_report
 from onearm.studies.run import DEFAULT_BATCH_TRAJECTORIES, DEFAULT_SERIAL_RUNS, sweep
@@ -46,6 +48,8 @@ def _cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise BadInput(f"--workers {args.workers} is invalid: give a whole number >= 1")
     workers = args.workers or os.cpu_count() or 1
+    if args.ray is not None:
+        _connect_ray(args.ray)  # before the output folder is made
     t_last = [0.0]
     done = [0]
 
@@ -72,6 +76,26 @@ def _cmd_sweep(args) -> int:
     print(f"report: onearm study-report {s.out} --out {s.out / 'report'}")
     return 0
 
+
+
+def _connect_ray(address: str) -> None:
+    """Join the Ray cluster at ``address`` (``auto``, ``local``, ``HOST:PORT`` or
+    ``ray://HOST:PORT``), or raise BadInput naming the address and the fix."""
+    if not re.fullmatch(r"auto|local|(ray://)?[A-Za-z0-9_.\-]+:\d{1,5}", address):
+        raise BadInput(f"--ray {address!r} is not a Ray address: give auto (the cluster of "
+                       "this machine), local (a new one here), HOST:PORT or ray://HOST:PORT")
+    ray = require("ray", "ray")
+    if address.startswith("ray://") and importlib.util.find_spec("grpc") is None:
+        raise BadInput(f"--ray {address} needs the Ray client: pip install 'ray[client]', "
+                       "or run the sweep on the cluster's head with --ray auto")
+    if ray.is_initialized():
+        return
+    try:
+        ray.init(address=address)
+    except (ConnectionError, ValueError, RuntimeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BadInput(f"--ray {address}: no Ray cluster to join ({first}): start one with "
+                       "ray start --head, or give --ray local") from None
 
 
 def _cmd_study_report(args) -> int:

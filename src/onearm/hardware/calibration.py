@@ -21,12 +21,14 @@ from onearm.learner.runlog import atomic_write
 
 Ask = Callable[[str], str]
 
+YES, NO = ("y", "yes"), ("n", "no")
+
 
 def sweep_servo(servo: Servo, ask: Ask = input, say: Callable[[str], None] = print,
                 angles_deg: Sequence[float] | None = None) -> dict[float, bool]:
     """Move ``servo`` to each angle (default: min, rest, max) and ask whether the joint
-    is there; returns ``{angle_deg: confirmed}``. Ends at rest. Answers starting with
-    ``y`` confirm."""
+    is there; returns ``{angle_deg: confirmed}``. Ends at rest. ``y``/``yes`` confirms,
+    ``n``/``no`` does not (any case); any other answer is asked again."""
     c = servo.config
     angles = list(angles_deg) if angles_deg is not None else [c.min_deg, c.rest_deg, c.max_deg]
     out: dict[float, bool] = {}
@@ -35,9 +37,11 @@ def sweep_servo(servo: Servo, ask: Ask = input, say: Callable[[str], None] = pri
             reached = servo.move_to(a)
             servo.clock.sleep(0.3)  # let it arrive before the person looks
             pulse = c.pulse_us(reached)
-            ans = ask(f"{servo.name}: commanded {reached:g} deg ({pulse:.0f} us). "
+            prompt = (f"{servo.name}: commanded {reached:g} deg ({pulse:.0f} us). "
                       "Is the joint there? [y/n] ")
-            out[reached] = ans.strip().lower().startswith("y")
+            while (ans := ask(prompt).strip().lower()) not in YES + NO:
+                say(f"answer y (the joint is there) or n (it is not), not {ans!r}")
+            out[reached] = ans in YES
         if not all(out.values()):
             say(f"{servo.name}: adjust pulse_us_at_0, pulse_us_at_180, offset_deg or "
                 "direction in the config and run the sweep again")

@@ -72,7 +72,8 @@ def _check_sensor(open_bus, i2c_bus: int, address: int) -> list[Finding]:
         try:
             import smbus2
         except ImportError:
-            return [Finding("smbus2 is not installed", "pip install 'onearm[pi]'")]
+            return [Finding("smbus2 is not installed",
+                            "in the onearm clone: pip install -e '.[pi]' (or bash scripts/run check)")]
         open_bus = smbus2.SMBus
     try:
         bus = open_bus(i2c_bus)

@@ -27,6 +27,7 @@ import fcntl
 import io
 import json
 import os
+import shutil
 import signal
 import tempfile
 import threading
@@ -157,14 +158,28 @@ class RunLog:
                                    f"use --resume {folder} to continue it, or give a new --out")
                 raise BadInput(f"output directory {str(folder)!r} is not empty: give a new "
                                "--out, or an empty directory")
-        folder.mkdir(parents=True, exist_ok=True)
-        log = cls(folder, columns, _lock(folder))
-        log._write_csv_line(columns)
-        # config.json last: a directory that has it has the rest (a kill before it leaves
-        # a directory without a run, which --out reports as not empty)
-        atomic_write(folder / CONFIG, json.dumps(
-            {"onearm_version": __version__, "columns": columns, "config": config.to_dict()},
-            indent=2) + "\n")
+        made = next((p for p in [*reversed(folder.parents), folder] if not p.exists()), None)
+        log = None
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            log = cls(folder, columns, _lock(folder))
+            log._write_csv_line(columns)
+            # config.json last: a directory that has it has the rest (a kill before it
+            # leaves a directory without a run, which --out reports as not empty)
+            atomic_write(folder / CONFIG, json.dumps(
+                {"onearm_version": __version__, "columns": columns, "config": config.to_dict()},
+                indent=2) + "\n")
+        except OSError as exc:
+            if log is not None:  # we hold the lock: the files in the folder are ours
+                for name in (CSV, NETS, LOCK):
+                    with contextlib.suppress(OSError):
+                        (folder / name).unlink()
+                log.close()
+            if made is not None:
+                shutil.rmtree(made, ignore_errors=True)  # only what this call made
+            raise BadInput(f"--out {str(folder)!r} cannot be made or written "
+                           f"({(exc.strerror or type(exc).__name__).lower()}): give a folder "
+                           "you can write to, e.g. --out runs/mine") from None
         return log
 
     @classmethod

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from onearm.errors import BadInput
 from onearm.learner.runlog import atomic_write
 from onearm.reports.figures import write_figures
 from onearm.reports.records import load_run
@@ -85,12 +86,15 @@ def report(run_dir: str | Path, plots: bool = True) -> str:
     meta, rows, result = load_run(run_dir)
     text = summary(meta, rows, result) + "\n" + generation_table(meta, rows)
     if plots and rows:
-
         out = run_dir / "report"
-        out.mkdir(exist_ok=True)
-
-        atomic_write(out / "table.md", text)
-        paths = write_figures(meta, rows, out)
+        try:
+            out.mkdir(exist_ok=True)
+            atomic_write(out / "table.md", text)
+            paths = write_figures(meta, rows, out)
+        except OSError as exc:
+            raise BadInput(f"the report cannot be written into {str(out)!r} "
+                           f"({(exc.strerror or type(exc).__name__).lower()}): make it a folder "
+                           "you can write to, or give --no-plots") from None
         text += "\nfigures: " + ", ".join(str(p) for p in paths) + "\n"
     return text
 

@@ -5,7 +5,7 @@
 ``out``: generations against hidden size, learning rate and tolerance (median and the
 10th-90th percentile band over seeds), overshoot against learning rate, the distribution
 of final errors, and optimizers/schedules side by side. Only pyarrow, numpy and
-matplotlib are needed (``pip install 'onearm[study]'``).
+matplotlib are needed (``pip install -e '.[study]'`` in the clone).
 """
 
 from __future__ import annotations

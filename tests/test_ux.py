@@ -1,0 +1,226 @@
+"""Every command as a user meets it: bad paths, closed input, messages, run folders."""
+
+import io
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from onearm.cli.main import main
+
+CASE1 = ["train", "--hidden", "2", "--lr", "0.8", "--tolerance", "1", "--target", "90", "120"]
+ROOT = Path(__file__).parents[1]
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line(err):
+    return err.count("\n") == 1 and "Traceback" not in err
+
+
+# -- messages ------------------------------------------------------------------------------
+def test_argparse_errors_have_one_prefix(capsys):
+    code, _, err = run(capsys, "train", "--bogus")
+    assert code == 2 and one_line(err)
+    assert err.startswith("onearm: error: ") and err.count("onearm:") == 1
+    assert "--bogus" in err and "--help" in err
+
+
+def test_toml_boolean_where_a_number_is_expected_reads_as_toml(tmp_path, capsys):
+    (tmp_path / "c.toml").write_text("hidden = true\n")
+    code, _, err = run(capsys, "train", "--config", str(tmp_path / "c.toml"),
+                       "--out", str(tmp_path / "r"))
+    assert code == 2 and one_line(err) and "hidden true" in err and "True" not in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_install_hint_names_what_is_installable():
+    from onearm.errors import MissingExtra, require
+
+    with pytest.raises(MissingExtra) as e:
+        require("onearm_no_such_module", "sim")
+    msg = str(e.value)
+    assert "pip install -e '.[sim]'" in msg and "bash scripts/run" in msg
+    assert "pip install 'onearm[sim]'" not in msg
+
+
+def test_check_on_a_machine_that_is_not_a_pi_says_so(capsys):
+    code, out, _ = run(capsys, "check")
+    assert code == 4 and "not a Raspberry Pi" in out
+
+
+def test_progress_line_of_distance_max_has_no_nan():
+    from onearm.cli.main import progress_line
+
+    line = progress_line(3, 200, [float("nan"), 0.4])
+    assert "nan" not in line and "0.400" in line
+    assert "nan" not in progress_line(1, 200, [float("nan"), float("nan")])
+
+
+# -- ignored options refused -------------------------------------------------------------
+@pytest.mark.parametrize("argv, fragment", [
+    (["--task", "crawl", "--robot", "sim", "--emulate"], "--emulate"),
+    (["--robot", "kinematic", "--emulate"], "--emulate"),
+    (["--robot-config", "examples/pi.toml"], "--robot-config"),
+    (["--out", ""], "--out"),
+])
+def test_ignored_options_are_refused(tmp_path, capsys, monkeypatch, argv, fragment):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "train", *argv)
+    assert code == 2 and one_line(err) and fragment in err
+    assert not (tmp_path / "runs").exists()
+
+
+# -- paths the OS refuses ----------------------------------------------------------------
+def _file(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    return f
+
+
+@pytest.mark.parametrize("where", ["under_a_file", "proc", "sys"])
+def test_train_out_that_cannot_be_made(tmp_path, capsys, where):
+    out = {"under_a_file": lambda: str(_file(tmp_path) / "sub"), "proc": lambda: "/proc/onearm-x",
+           "sys": lambda: "/sys/onearm-x/run"}[where]()
+    code, _, err = run(capsys, *CASE1, "--max-generations", "2", "--out", out)
+    assert code == 2 and one_line(err) and out in err and "--out" in err
+    assert not os.path.exists(out)
+
+
+def test_report_into_a_folder_it_cannot_write(tmp_path, capsys):
+    d = tmp_path / "r"
+    assert run(capsys, *CASE1, "--max-generations", "2", "--out", str(d))[0] == 3
+    (d / "report").write_text("a file where the report folder goes")
+    code, _, err = run(capsys, "report", str(d))
+    assert code == 2 and one_line(err) and "report" in err
+    assert (d / "report").read_text() == "a file where the report folder goes"
+
+
+def test_sweep_out_under_a_file(tmp_path, capsys):
+    pytest.importorskip("pyarrow")
+    out = str(_file(tmp_path) / "s")
+    code, _, err = run(capsys, "sweep", "--hidden", "2", "--seeds", "1", "--max-generations", "3",
+                       "--out", out)
+    assert code == 2 and one_line(err) and out in err
+
+
+def test_report_of_a_csv_with_a_garbage_row(tmp_path, capsys):
+    d = tmp_path / "r"
+    assert run(capsys, *CASE1, "--max-generations", "3", "--out", str(d))[0] == 3
+    csv = d / "generations.csv"
+    lines = csv.read_text().splitlines(keepends=True)
+    lines[2] = "2,abc,xyz\n"
+    csv.write_text("".join(lines))
+    code, _, err = run(capsys, "report", str(d), "--no-plots")
+    assert code == 2 and one_line(err) and "generations.csv" in err and "row 2" in err
+
+
+def test_sweep_ray_addresses(tmp_path, capsys):
+    pytest.importorskip("pyarrow")
+    base = ["sweep", "--hidden", "2", "--seeds", "1", "--max-generations", "3"]
+    code, _, err = run(capsys, *base, "--ray", "bogus", "--out", str(tmp_path / "a"))
+    assert code == 2 and one_line(err) and "bogus" in err
+    assert not (tmp_path / "a").exists()
+
+
+def test_sweep_ray_auto_without_a_cluster(tmp_path, capsys, monkeypatch):
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("pyarrow")
+    if ray.is_initialized():
+        pytest.skip("a Ray cluster is joined")
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    code, _, err = run(capsys, "sweep", "--hidden", "2", "--seeds", "1", "--max-generations", "3",
+                       "--ray", "auto", "--out", str(tmp_path / "a"))
+    assert code == 2 and one_line(err) and "ray start --head" in err
+    assert not (tmp_path / "a").exists()
+
+
+def test_sweep_ray_client_without_ray_client(tmp_path, capsys):
+    import importlib.util
+
+    pytest.importorskip("ray")
+    pytest.importorskip("pyarrow")
+    if importlib.util.find_spec("grpc") is not None:
+        pytest.skip("ray[client] is installed")
+    code, _, err = run(capsys, "sweep", "--hidden", "2", "--seeds", "1", "--max-generations", "3",
+                       "--ray", "ray://127.0.0.1:10001", "--out", str(tmp_path / "a"))
+    assert code == 2 and one_line(err) and "ray[client]" in err
+    assert not (tmp_path / "a").exists()
+
+
+# -- calibrate's questions ---------------------------------------------------------------
+def test_calibrate_with_stdin_closed(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "stdin", io.StringIO(""))
+    code, out, err = run(capsys, "calibrate", "--emulate")
+    assert code == 2 and one_line(err) and "--yes" in err
+
+
+def test_calibrate_asks_again_until_yes_or_no(monkeypatch, capsys):
+    from onearm.hardware.calibration import sweep_servo
+    from onearm.robots.pi.emulated import emulated_pi_robot
+
+    answers = iter(["maybe", "", "yes", "n", "Y"])
+    asked = []
+
+    def ask(prompt):
+        asked.append(prompt)
+        return next(answers)
+
+    robot = emulated_pi_robot()
+    with robot:
+        out = sweep_servo(robot.servos[0], ask=ask, say=lambda s: None)
+    assert list(out.values()) == [True, False, True] and len(asked) == 5
+
+
+# -- run folders -------------------------------------------------------------------------
+def test_default_run_folders_never_collide(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("time.strftime", lambda fmt, *a: "20260101-000000")
+    from onearm.cli.main import _default_out
+    from onearm.config import RunConfig
+
+    a, b = _default_out(RunConfig()), _default_out(RunConfig())
+    assert a != b and a.is_dir() and b.is_dir() and str(os.getpid()) in a.name
+
+
+def test_scripts_run_uses_a_folder_of_its_own():
+    text = (ROOT / "scripts" / "run").read_text()
+    assert "mkdir \"$out\"" in text and "$$" in text
+
+
+# -- scripts/run installs what a command needs ----------------------------------------------
+def _fake_venv(tmp_path):
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    log = tmp_path / "log"
+    for name in ("python", "onearm"):
+        exe = venv / "bin" / name
+        exe.write_text(f"#!/bin/sh\necho {name} \"$@\" >> {log}\n")
+        exe.chmod(0o755)
+    return venv, log
+
+
+@pytest.mark.parametrize("argv, extras", [
+    (["sweep", "--help"], {"study"}), (["study-report", "--help"], {"study"}),
+    (["sweep", "--ray", "auto", "--out", "s"], {"study", "ray"}),
+    (["train", "--help"], {"sim", "plots"}),
+])
+def test_scripts_run_installs_the_extra_a_command_needs_once(tmp_path, argv, extras):
+    venv, log = _fake_venv(tmp_path)
+    env = {**os.environ, "ONEARM_VENV": str(venv)}
+    for first in (True, False):
+        p = subprocess.run(["bash", str(ROOT / "scripts" / "run"), *argv], env=env,
+                           capture_output=True, text=True)
+        assert p.returncode == 0, p.stderr
+        assert ("installing" in p.stderr) == first
+    installs = [l for l in log.read_text().splitlines() if l.startswith("python -m pip install")]
+    assert len(installs) == 1
+    asked = set(installs[0].rsplit("[", 1)[1].rstrip("]").split(","))
+    assert extras <= asked
+    assert log.read_text().splitlines()[-1] == "onearm " + " ".join(argv)
