@@ -77,7 +77,8 @@ def test_max_generations_ends_unconverged_with_records_kept(tmp_path):
     res = train(case1(max_generations=7), tmp_path / "run")
     assert res.status == "not_converged" and res.generations == 7
     assert len(read_rows(tmp_path / "run")) == 7
-    assert not (tmp_path / "run" / "network.json").exists()
+    # the last network is kept, marked as not converged
+    assert json.loads((tmp_path / "run" / "network.json").read_text())["converged"] is False
     assert json.loads((tmp_path / "run" / "result.json").read_text())["status"] == "not_converged"
 
 

@@ -1,6 +1,7 @@
 """Every command as a user meets it: bad paths, closed input, messages, run folders."""
 
 import io
+import json
 import os
 import subprocess
 import sys
@@ -224,3 +225,95 @@ def test_scripts_run_installs_the_extra_a_command_needs_once(tmp_path, argv, ext
     asked = set(installs[0].rsplit("[", 1)[1].rstrip("]").split(","))
     assert extras <= asked
     assert log.read_text().splitlines()[-1] == "onearm " + " ".join(argv)
+
+
+# -- a finished run extended; its last network kept ----------------------------------------
+SLOW_CASE = ["train", "--hidden", "3", "--lr", "0.5", "--tolerance", "0.001", "--target", "60",
+             "150", "--seed", "11", "--quiet"]
+
+
+def _rows(d):
+    """generations.csv without its time_s column (wall time, not part of the result)."""
+    from onearm.learner.runlog import read_rows
+
+    return [{k: v for k, v in r.items() if k != "time_s"} for r in read_rows(d)]
+
+
+def test_resume_with_a_larger_max_generations_equals_a_fresh_run(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run(capsys, *SLOW_CASE, "--max-generations", "30", "--out", str(a))[0] == 3
+    assert json.loads((a / "network.json").read_text())["converged"] is False
+    code, out, err = run(capsys, "train", "--resume", str(a), "--max-generations", "60")
+    assert code == 3, err
+    assert run(capsys, *SLOW_CASE, "--max-generations", "60", "--out", str(b))[0] == 3
+    assert _rows(a) == _rows(b) and len(_rows(a)) == 60
+    assert (a / "networks.jsonl").read_text() == (b / "networks.jsonl").read_text()
+    assert (a / "network.json").read_text() == (b / "network.json").read_text()
+    ra, rb = (json.loads((d / "result.json").read_text()) for d in (a, b))
+    assert ra == rb and ra["converged"] is False
+    assert json.loads((a / "config.json").read_text())["config"]["max_generations"] == 60
+
+
+def test_resume_with_a_tighter_tolerance_equals_a_fresh_run(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    base = [x for x in SLOW_CASE if x not in ("--tolerance", "0.001")]
+    assert run(capsys, *base, "--tolerance", "5", "--out", str(a))[0] == 0
+    assert run(capsys, "train", "--resume", str(a), "--tolerance", "1")[0] == 0
+    assert run(capsys, *base, "--tolerance", "1", "--out", str(b))[0] == 0
+    assert _rows(a) == _rows(b)
+    assert (a / "network.json").read_text() == (b / "network.json").read_text()
+
+
+def test_resume_with_a_looser_tolerance_ends_where_a_fresh_run_would(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    base = [x for x in SLOW_CASE if x not in ("--tolerance", "0.001")]
+    assert run(capsys, *base, "--tolerance", "1", "--out", str(a))[0] == 0
+    assert run(capsys, "train", "--resume", str(a), "--tolerance", "5")[0] == 0
+    assert run(capsys, *base, "--tolerance", "5", "--out", str(b))[0] == 0
+    assert _rows(a) == _rows(b)
+    assert json.loads((a / "result.json").read_text()) == json.loads((b / "result.json").read_text())
+
+
+def test_resume_still_refuses_settings_that_change_the_run(tmp_path, capsys):
+    a = tmp_path / "a"
+    assert run(capsys, *SLOW_CASE, "--max-generations", "3", "--out", str(a))[0] == 3
+    before = (a / "generations.csv").read_text()
+    code, _, err = run(capsys, "train", "--resume", str(a), "--lr", "0.3")
+    assert code == 2 and one_line(err) and "--max-generations" in err
+    assert (a / "generations.csv").read_text() == before
+
+
+def test_unconverged_network_starts_another_run(tmp_path, capsys):
+    a = tmp_path / "a"
+    assert run(capsys, *SLOW_CASE, "--max-generations", "5", "--out", str(a))[0] == 3
+    code, _, err = run(capsys, *SLOW_CASE, "--max-generations", "5", "--init-network",
+                       str(a / "network.json"), "--out", str(tmp_path / "b"))
+    assert code == 3, err
+
+
+# -- reach --------------------------------------------------------------------------------
+def test_reach_line_gives_the_true_distance():
+    from onearm.cli.reach import reach_line
+
+    line = reach_line({"status": "reached", "why": "within 3 cm of the goal", "strokes": 9,
+                       "estimated_distance_cm": 2.4, "true_distance_cm": 3.7}, 3.0, "o")
+    assert "within 3 cm" not in line and "truly 3.7 cm" in line and "2.4 cm" in line
+    assert "beyond 3 cm" in line
+
+
+def test_reach_help_describes_every_flag():
+    p = subprocess.run([sys.executable, "-m", "onearm", "reach", "--help"], capture_output=True,
+                       text=True, env={**os.environ, "COLUMNS": "200"})
+    flags = [l for l in p.stdout.splitlines() if l.strip().startswith("-")]
+    assert flags and all(len(l.split("  ")) > 1 and l.split("  ")[-1].strip() for l in flags), flags
+
+
+def test_reach_with_an_unconverged_crawl_run_says_so(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    c = tmp_path / "c"
+    code, _, err = run(capsys, "train", "--task", "crawl", "--max-generations", "1", "--explore",
+                       "2", "--quiet", "--out", str(c))
+    assert code == 3, err
+    code, out, err = run(capsys, "reach", "--goal", "8", "0", "--crawl", str(c), "--max-strokes",
+                         "3", "--out", str(tmp_path / "g"))
+    assert "did not converge" in err and "Traceback" not in err

@@ -46,10 +46,13 @@ class LearnedStroke:
     dx_cm: float
     dy_cm: float
     dheading_deg: float
+    converged: bool = True
+    """Whether the run met its tolerance (else this is its last, unconverged stroke)."""
 
 
 def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
-    """The stroke of a converged ``task`` run on ``robot``: the trained network's output
+    """The stroke of an ended ``task`` run on ``robot`` (``converged`` says whether it met
+    its tolerance): the last network's output
     at the run's input, denormalized as the run did, and what was measured for it."""
 
     run_dir = Path(run_dir)
@@ -58,14 +61,18 @@ def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
     if cfg.task != task:
         raise BadInput(f"{str(run_dir)!r} is a {cfg.task!r} run: give a run of onearm train "
                        f"--task {task}")
-    if result is None or result.get("status") != "converged":
-        raise BadInput(f"{str(run_dir)!r} has not converged, so it has no trained {task} "
-                       "stroke: train it to the end first")
+    if result is None:
+        raise BadInput(f"{str(run_dir)!r} has not ended, so it has no {task} stroke yet: "
+                       f"finish it with onearm train --resume {run_dir}")
+    if not (run_dir / "network.json").exists():  # ended before runs kept their last network
+        raise BadInput(f"{str(run_dir)!r} did not converge and kept no network: train it "
+                       f"further with onearm train --resume {run_dir} --max-generations N")
     last = rows[-1]
     net = load_network(run_dir / "network.json")
     angles = make_angle_map(cfg, robot).denormalize(net.forward(float(last["input"])))
     return LearnedStroke([float(a) for a in angles], float(last["dx_cm"]),
-                         float(last["dy_cm"]), float(last["dheading_deg"]))
+                         float(last["dy_cm"]), float(last["dheading_deg"]),
+                         result.get("status") == "converged")
 
 
 @dataclass

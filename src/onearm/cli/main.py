@@ -19,7 +19,7 @@ from typing import Any
 from onearm import __version__
 from onearm.config import RunConfig, load_toml
 from onearm.errors import BadInput, OnearmError
-from onearm.learner.loop import train
+from onearm.learner.loop import EXTENDABLE, train
 from onearm.reports.run_report import report
 
 
@@ -190,10 +190,13 @@ class _Bar:
 
 def _cmd_train(args) -> int:
 
+    extend = None
     if args.resume:
-        if args.config or any(getattr(args, n) is not None for n in TRAIN_FIELDS) or args.out:
+        extend = {n: getattr(args, n) for n in EXTENDABLE if getattr(args, n) is not None}
+        if args.config or args.out or any(getattr(args, n) is not None
+                                          for n in TRAIN_FIELDS if n not in EXTENDABLE):
             raise BadInput("--resume continues a run with its saved config: give no other "
-                           "settings with it")
+                           "settings with it than --max-generations or --tolerance")
         run_dir, config, resume, made = Path(args.resume), None, True, False
     else:
         if args.out is not None and not args.out.strip():
@@ -205,7 +208,7 @@ def _cmd_train(args) -> int:
     bar = _Bar(sys.stderr.isatty() and not args.quiet)
     try:
         try:
-            result = train(config, run_dir, resume=resume, progress=bar)
+            result = train(config, run_dir, resume=resume, progress=bar, extend=extend)
         except BaseException:
             if not resume and made and not any(run_dir.iterdir()):
                 run_dir.rmdir()  # the folder this command made, left empty by a refusal
@@ -232,8 +235,10 @@ def _print_result(result) -> int:
         return 0
     gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
     print(f"not converged after {gens}: {cols}; error {errs}")
-    print(f"all records kept in {result.run_dir}; try a larger --max-generations or --lr, "
-          "or a larger --tolerance")
+    d = result.run_dir
+    print(f"all records and the last network ({d / 'network.json'}, marked not converged) "
+          f"kept in {d}; go on with onearm train --resume {d} --max-generations "
+          f"{2 * result.generations}, or accept more error with --resume {d} --tolerance T")
     return 3
 
 

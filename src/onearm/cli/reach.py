@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from onearm.config import RunConfig
@@ -20,11 +21,15 @@ def add_commands(sub) -> dict:
                        "of a trained turn run, closed loop on the IMU's estimates.")
     p.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), required=True,
                    help="goal in cm: x forward, y to the left")
-    p.add_argument("--crawl", metavar="DIR", required=True, help="a converged crawl run")
-    p.add_argument("--turn", metavar="DIR", help="a converged turn run (to steer)")
-    p.add_argument("--tolerance", type=float, default=3.0, help="cm (default 3)")
-    p.add_argument("--max-strokes", type=int, default=200)
-    p.add_argument("--robot", choices=["sim", "pi"], default="sim")
+    p.add_argument("--crawl", metavar="DIR", required=True, help="a crawl run (onearm train --task crawl); its last network if it did not converge")
+    p.add_argument("--turn", metavar="DIR", help="a turn run (onearm train --task turn), to steer")
+    p.add_argument("--tolerance", type=float, default=3.0,
+                   help="how near the goal counts as reached, by the IMU's estimate, cm "
+                   "(default 3)")
+    p.add_argument("--max-strokes", type=int, default=200,
+                   help="give up after this many strokes (default 200)")
+    p.add_argument("--robot", choices=["sim", "pi"], default="sim",
+                   help="sim (MuJoCo, default) or pi (the real robot)")
     p.add_argument("--emulate", action="store_true", help="pi: emulated devices")
     p.add_argument("--robot-config", help="pi: the robot TOML")
     p.add_argument("--seed", type=int, default=0, help="sensor noise of sim/emulation")
@@ -46,15 +51,34 @@ def _cmd(args: argparse.Namespace) -> int:
     try:
         crawl = learned_stroke(args.crawl, "crawl", robot)
         turn = learned_stroke(args.turn, "turn", robot) if args.turn else None
+        for name, stroke, d in (("crawl", crawl, args.crawl), ("turn", turn, args.turn)):
+            if stroke is not None and not stroke.converged:
+                print(f"note: the {name} run {d} did not converge: its last network's stroke "
+                      f"is used (go on training it with onearm train --resume {d} "
+                      "--max-generations N)", file=sys.stderr)
         settings = {"robot": args.robot, "seed": args.seed, "crawl_run": args.crawl,
                     "turn_run": args.turn}
         r = reach(robot, tuple(args.goal), args.tolerance, crawl, turn, Path(args.out),
                   args.max_strokes, settings)
     finally:
         robot.close()
-    true = "" if r["true_distance_cm"] is None else f", truly {r['true_distance_cm']:.1f} cm"
-    print(f"{r['status'].replace('_', ' ')} after {r['strokes']} strokes: {r['why']} "
-          f"(estimated {r['estimated_distance_cm']:.1f} cm from the goal{true}); records in "
-          f"{args.out}")
+    print(reach_line(r, args.tolerance, args.out))
     return 0 if r["status"] == "reached" else 3
+
+
+def reach_line(r: dict, tolerance_cm: float, out) -> str:
+    """The result of a reach in one line; the true distance, where the simulator knows it,
+    is given as it is, beside the robot's own estimate that decided the end."""
+    est, true = r["estimated_distance_cm"], r["true_distance_cm"]
+    if r["status"] == "reached":
+        head = (f"reached after {r['strokes']} strokes: {est:.1f} cm from the goal by the "
+                f"robot's own estimate (tolerance {tolerance_cm:g} cm)")
+    else:
+        head = (f"{r['status'].replace('_', ' ')} after {r['strokes']} strokes: {r['why']} "
+                f"({est:.1f} cm from the goal by the robot's own estimate)")
+    if true is not None:
+        head += f"; truly {true:.1f} cm from it"
+        if r["status"] == "reached" and true > tolerance_cm:
+            head += f", beyond {tolerance_cm:g} cm: the estimate drifted by {abs(true - est):.1f} cm"
+    return head + f"; records in {out}"
 

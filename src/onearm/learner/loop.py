@@ -12,6 +12,7 @@ same seed, ends exactly as an uninterrupted run would.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -61,9 +62,10 @@ class Result:
     network: Network | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "generations": self.generations, "trials": self.trials,
+        return {"status": self.status, "converged": self.status == "converged",
+                "generations": self.generations, "trials": self.trials,
                 "error": self.error, "angles_deg": self.angles_deg,
-                "onearm_version": __version__}
+                "network": "network.json", "onearm_version": __version__}
 
 
 def columns_for(task: Task) -> list[str]:
@@ -82,26 +84,32 @@ def build(config: RunConfig) -> tuple[AngleMap, Robot, Task]:
         raise
 
 
-def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
-          progress: Progress | None = None, parts: tuple[AngleMap, Robot, Task] | None = None
-          ) -> Result:
+def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False,
+          progress: Progress | None = None, parts: tuple[AngleMap, Robot, Task] | None = None,
+          extend: dict[str, Any] | None = None) -> Result:
     """Run (or resume) the generation loop, writing every generation to ``run_dir``.
 
     ``parts`` injects an (angle map, robot, task) triple; by default they are built from
     the config, and the robot is closed (at rest, released) however the loop ends.
+    ``extend`` (with ``resume``) changes the saved run's ``max_generations`` and/or
+    ``tolerance``: the run, ended or not, goes on exactly as if it had been started with
+    them (see :func:`_kept`).
     """
     run_dir = Path(run_dir)
     init: Network | None = None
+    init_text = None
     if resume:
-        log, info = RunLog.resume(run_dir)
+        log, info = RunLog.resume(run_dir, reopen=bool(extend))
         config = info.config
+        if extend:
+            config = _extended(config, extend, log)
         if log is None:  # already ended
             r = info.result
             return Result(r["status"], r["generations"], r["trials"], r["error"],
                           r["angles_deg"], run_dir)
         last = info.last
-        if last is not None and (last.get("converged")
-                                 or info.completed >= config.max_generations):
+        if not extend and last is not None and (last.get("converged")
+                                                or info.completed >= config.max_generations):
             with log:  # killed after its last generation, before the end was written
                 return _finish(log, last, bool(last.get("converged")))
         state, start = info.state, info.completed + 1
@@ -111,21 +119,77 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
         init_source = config.init_network
         if config.init_network:
             init = load_network(config.init_network)
+            init_text = Path(config.init_network).read_text(encoding="utf-8")
             config = dataclasses.replace(config, init_network=INIT_NETWORK)
     owned = parts is None
-    amap, robot, task = build(config) if owned else parts
+    try:
+        amap, robot, task = build(config) if owned else parts
+    except BaseException:
+        if log is not None:
+            log.close()
+        raise
     try:
         if log is None:
             if init is not None:
                 _check_sizes(init, config, robot, init_source)
             log = RunLog.create(run_dir, config, columns_for(task))
             if init is not None:
-                atomic_write(log.folder / INIT_NETWORK, init.to_json())
+                atomic_write(log.folder / INIT_NETWORK, init_text)
         with log:
+            if extend:
+                n, ended = _kept(config, task, info)
+                info = log.restart(config, info.records[:n])
+                if ended is not None:
+                    return _finish(log, info.last, ended)
+                state, start = info.state, info.completed + 1
             return _loop(config, amap, robot, task, log, state, start, progress)
     finally:
         if owned:
             robot.close()
+
+
+#: Settings ``--resume`` may change: they decide only when the run ends.
+EXTENDABLE = ("max_generations", "tolerance")
+
+
+def _extended(config: RunConfig, extend: dict[str, Any], log: RunLog | None) -> RunConfig:
+    unknown = sorted(set(extend) - set(EXTENDABLE))
+    try:
+        if unknown:
+            raise BadInput(f"--resume cannot change {unknown[0]}: only --max-generations and "
+                           "--tolerance (when the run ends) may change; start a new run")
+        if "tolerance" in extend and config.task == "crawl" and config.required_dx_cm is None:
+            raise BadInput("--tolerance cannot change on resume of a --distance max run (it "
+                           "decides each generation's patience): start a new run")
+        return dataclasses.replace(config, **extend).validate()
+    except BaseException:
+        if log is not None:
+            log.close()
+        raise
+
+
+def _kept(config: RunConfig, task: Task, info) -> tuple[int, bool | None]:
+    """How many recorded generations a run started with ``config`` would have made the
+    same way, and how it ends there: (n, True/False) if it ends at generation n
+    (converged or at max_generations), (n, None) if it goes on at generation n + 1.
+
+    The records hold, for each generation, the error and the learner's state after it;
+    with the same tolerance the recorded ``converged`` flags decide; with another one the
+    task judges each recorded error again, and the first generation whose verdict changes
+    is made again from the state before it (its update, and on physical robots its
+    gradient probes, depended on the old verdict)."""
+    records = info.records
+    same = config.tolerance == info.config.tolerance
+    for k, rec in enumerate(records[:config.max_generations], start=1):
+        recorded = bool(rec.get("converged"))
+        verdict = recorded if same else task.converged(
+            np.array([np.nan if e is None else e for e in rec["error"]], dtype=float))
+        if verdict != recorded:
+            return k - 1, None
+        if verdict:
+            return k, True
+    n = min(len(records), config.max_generations)
+    return n, (False if n == config.max_generations else None)
 
 
 def _check_sizes(net: Network, config: RunConfig, robot: Robot, source: str) -> None:
@@ -226,11 +290,11 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
 
 
 def _finish(log: RunLog, record: dict[str, Any], converged: bool) -> Result:
-    """End the run from its last generation's record: the trained network (if it
-    converged) and result.json."""
+    """End the run from its last generation's record: network.json (the network that made
+    that generation, marked converged or not) and result.json."""
     net = Network.from_dict(record["network"])
-    if converged:
-        log.save_trained(net.to_json())
+    log.save_trained(json.dumps({**net.to_dict(), "converged": converged,
+                                 "generation": record["generation"]}, indent=1) + "\n")
     result = Result("converged" if converged else "not_converged", record["generation"],
                     record["after"]["trials"], record["error"], record["angles_deg"],
                     log.folder, net)

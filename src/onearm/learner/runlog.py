@@ -10,9 +10,10 @@ Layout of a run directory::
     networks.jsonl    one JSON line per generation: the network that produced it and the
                       learner's state after its update (network, optimizer, generator,
                       robot, task) -- the source of truth for --resume
-    network.json      the trained network (only when the run converged)
-    result.json       how the run ended (converged / not_converged); absent while a run
-                      is going or was interrupted (resumable)
+    network.json      the network of the last generation, written when the run ends;
+                      its "converged" field says whether it met the tolerance
+    result.json       how the run ended (converged / not_converged, and "converged");
+                      absent while a run is going or was interrupted (resumable)
 
 A generation is *complete* when its networks.jsonl line is; its CSV row is written and
 fsynced just before. Whatever instant a run is killed at, the records hold every completed
@@ -120,6 +121,8 @@ class Resumed:
     """result.json, if the run had already ended."""
     last: dict[str, Any] | None = None
     """The last completed generation's networks.jsonl record."""
+    records: list[dict[str, Any]] | None = None
+    """Every completed generation's networks.jsonl record (None for an ended run)."""
 
 
 def _lock(folder: Path):
@@ -183,8 +186,10 @@ class RunLog:
         return log
 
     @classmethod
-    def resume(cls, folder: str | Path) -> tuple["RunLog | None", Resumed]:
-        """Reopen a run. Returns (None, info) if it had already ended."""
+    def resume(cls, folder: str | Path, reopen: bool = False
+               ) -> tuple["RunLog | None", Resumed]:
+        """Reopen a run. Returns (None, info) if it had already ended, unless ``reopen``
+        (an ended run to extend: see :meth:`restart`)."""
 
         folder = Path(folder)
         if not folder.is_dir():
@@ -200,7 +205,7 @@ class RunLog:
                 except (OSError, json.JSONDecodeError):
                     raise BadInput(f"{str(folder / RESULT)!r} is corrupt: delete it to "
                                    "resume the run") from None
-                if result.get("status") in ("converged", "not_converged"):
+                if result.get("status") in ("converged", "not_converged") and not reopen:
                     lock.close()
                     states = _complete_lines(folder / NETS)
                     return None, Resumed(config, len(states), None, result)
@@ -214,7 +219,27 @@ class RunLog:
             lock.close()
             raise
         last = states[-1] if states else None
-        return log, Resumed(config, len(states), last and last["after"], result, last)
+        return log, Resumed(config, len(states), last and last["after"], result, last, states)
+
+    def restart(self, config: RunConfig, records: list[dict[str, Any]]) -> Resumed:
+        """Go on with a (possibly ended) run under ``config`` (a larger max_generations,
+        another tolerance), from the first ``len(records)`` generations of its records.
+
+        Each step leaves a resumable run if the process is killed between two: result.json
+        and network.json go first (the run is then merely interrupted), the records are
+        cut back next (they replay exactly under the old config), config.json last."""
+        for name in (RESULT, TRAINED):
+            (self.folder / name).unlink(missing_ok=True)
+        self._csv.close()
+        self._nets.close()
+        _repair(self.folder, self.columns, records)
+        self._csv = open(self.folder / CSV, "a", encoding="utf-8", newline="")
+        self._nets = open(self.folder / NETS, "a", encoding="utf-8")
+        meta = json.loads((self.folder / CONFIG).read_text())
+        meta["config"] = config.to_dict()
+        atomic_write(self.folder / CONFIG, json.dumps(meta, indent=2) + "\n")
+        last = records[-1] if records else None
+        return Resumed(config, len(records), last and last["after"], None, last, records)
 
     # -- writing ----------------------------------------------------------------------
     def append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
