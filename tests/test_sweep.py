@@ -170,7 +170,7 @@ def test_kill_9_keeps_finished_chunks_and_rerun_does_only_the_rest(tmp_path, cap
 def test_ray_missing_names_the_extra(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     code, _, err = run(capsys, "sweep", *SMALL, "--out", tmp_path / "r", "--ray", "auto")
-    assert code == 2 and "pip install 'onearm[ray]'" in err
+    assert code == 2 and "pip install -e '.[ray]'" in err
 
 
 def test_ray_sweep_equals_local_sweep(tmp_path, capsys):

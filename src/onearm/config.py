@@ -19,6 +19,22 @@ from onearm.learner.angles import PRESETS
 from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
 ROBOTS = ("kinematic", "sim", "pi")
+
+#: Largest hidden layer accepted, and the size above which a run is warned (measured on
+#: Case 1, 20 seeds each, in BENCHMARKS.md: every run converges up to H = 100 at lr 0.8;
+#: at H = 200 none does at lr 0.8; at H = 1000, 35 % do not even at lr 0.1).
+MAX_HIDDEN, WARN_HIDDEN = 1000, 100
+HIDDEN_WHY = ("with one input each output sums H hidden neurons weighted in [-1, 1], so a "
+              "large H starts the outputs pinned at 0 or 1 and its steps (about lr x H/4) "
+              "overshoot")
+
+
+def hidden_warning(config: "RunConfig") -> str | None:
+    """A one-line warning when ``config.hidden`` is above :data:`WARN_HIDDEN`."""
+    if config.hidden <= WARN_HIDDEN:
+        return None
+    return (f"warning: hidden {config.hidden} is above {WARN_HIDDEN}, where runs saturate: "
+            f"{HIDDEN_WHY}; H = 2..40 learns fastest, a smaller --lr helps")
 TASKS = ("target", "crawl", "turn")
 
 #: Defaults that differ by task, applied by :meth:`RunConfig.from_dict` (the CLI and TOML
@@ -137,6 +153,14 @@ class RunConfig:
     """How much worse than the best (loss units: about cm for ``crawl``) a stroke must be
     for the trust region to go back."""
 
+    saturation_patience: int = 0
+    """Stop the run, not converged (reason ``saturated``), after this many consecutive
+    unconverged generations with an output of the network pinned at 0 or 1 (its sigmoid's
+    slope y(1 - y) below 1e-4, within 0.02 degrees of a servo limit on 0..180): its
+    gradient has vanished and gradient descent cannot move it. 0 never stops. The command
+    line and TOML files default to 20; ``RunConfig()`` and sweeps to 0 (every run to its
+    end, as the vectorized sweep engine does)."""
+
     robot_config: str | None = None
     """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
 
@@ -149,6 +173,10 @@ class RunConfig:
         _choice("task", self.task, TASKS)
         _choice("angle_range", self.angle_range, tuple(PRESETS))
         _int("hidden", self.hidden, 1, "--hidden 2")
+        if self.hidden > MAX_HIDDEN:
+            raise BadInput(f"hidden {self.hidden} is too large: give at most {MAX_HIDDEN} "
+                           f"(e.g. --hidden 20): {HIDDEN_WHY}")
+        _int("saturation_patience", self.saturation_patience, 0, "saturation_patience = 20")
         _int("max_generations", self.max_generations, 1, "--max-generations 10000")
         _int("seed", self.seed, 0, "--seed 0")
         _int("step_every", self.step_every, 1, "step_every = 50")
@@ -213,6 +241,7 @@ class RunConfig:
         task = d.get("task", "target")
         for k, v in TASK_DEFAULTS.get(task, {}).items():
             d.setdefault(k, v)
+        d.setdefault("saturation_patience", 20)
         try:
             return cls(**d).validate()
         except BadInput as exc:
@@ -245,7 +274,10 @@ def load_json_config(path: str | Path) -> RunConfig:
                        "the run cannot be resumed") from None
     if not isinstance(d, dict) or "config" not in d:
         raise BadInput(f"{str(p)!r} is not an onearm run config")
-    return RunConfig.from_dict(d["config"], source=str(p))
+    saved = dict(d["config"]) if isinstance(d["config"], dict) else d["config"]
+    if isinstance(saved, dict):
+        saved.setdefault("saturation_patience", 0)  # saved before runs stopped saturated
+    return RunConfig.from_dict(saved, source=str(p))
 
 
 # -- validation helpers ------------------------------------------------------------------

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from onearm import __version__
-from onearm.config import RunConfig, load_toml
+from onearm.config import RunConfig, hidden_warning, load_json_config, load_toml
 from onearm.errors import BadInput, OnearmError
 from onearm.learner.loop import EXTENDABLE, train
 from onearm.reports.run_report import report
@@ -203,6 +203,9 @@ def _cmd_train(args) -> int:
             raise BadInput("--out '' is empty: give a directory, e.g. --out runs/mine, or "
                            "leave --out out for a new runs/<name>")
         config = _config_from_args(args)
+        warning = hidden_warning(config)
+        if warning:
+            print(f"onearm: {warning}", file=sys.stderr)
         made = args.out is None
         run_dir, resume = Path(args.out) if args.out else _default_out(config), False
     bar = _Bar(sys.stderr.isatty() and not args.quiet)
@@ -236,6 +239,13 @@ def _print_result(result) -> int:
     gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
     print(f"not converged after {gens}: {cols}; error {errs}")
     d = result.run_dir
+    if result.reason == "saturated":
+        c = load_json_config(d / "config.json")
+        print(f"the network saturated: an output has been pinned at 0 or 1 (a servo limit) for "
+              f"{c.saturation_patience} generations, where its gradient vanishes and gradient "
+              f"descent cannot move it; give a smaller --lr (this run: {c.lr:g}) or --hidden "
+              f"(this run: {c.hidden}); records in {d}")
+        return 3
     print(f"all records and the last network ({d / 'network.json'}, marked not converged) "
           f"kept in {d}; go on with onearm train --resume {d} --max-generations "
           f"{2 * result.generations}, or accept more error with --resume {d} --tolerance T")

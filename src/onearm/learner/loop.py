@@ -33,7 +33,7 @@ from onearm.learner.explore import (
 )
 from onearm.learner.network import Network, load_network
 from onearm.learner.optim import make_optimizer
-from onearm.learner.runlog import RunLog, atomic_write
+from onearm.learner.runlog import RunLog, atomic_write, snapshot_every
 from onearm.robots.base import Outcome, Robot
 from onearm.tasks.base import Task
 
@@ -60,10 +60,13 @@ class Result:
     angles_deg: list[float]
     run_dir: Path
     network: Network | None = field(default=None, repr=False)
+    reason: str = ""
+    """Why it ended: ``converged``, ``max_generations`` or ``saturated`` (see
+    ``RunConfig.saturation_patience``)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"status": self.status, "converged": self.status == "converged",
-                "generations": self.generations, "trials": self.trials,
+                "reason": self.reason, "generations": self.generations, "trials": self.trials,
                 "error": self.error, "angles_deg": self.angles_deg,
                 "network": "network.json", "onearm_version": __version__}
 
@@ -106,12 +109,14 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
         if log is None:  # already ended
             r = info.result
             return Result(r["status"], r["generations"], r["trials"], r["error"],
-                          r["angles_deg"], run_dir)
+                          r["angles_deg"], run_dir, reason=r.get("reason", ""))
         last = info.last
         if not extend and last is not None and (last.get("converged")
-                                                or info.completed >= config.max_generations):
+                                                or info.completed >= config.max_generations
+                                                or _saturated(config, last["after"])):
             with log:  # killed after its last generation, before the end was written
-                return _finish(log, last, bool(last.get("converged")))
+                return _finish(log, last, bool(last.get("converged")),
+                               "saturated" if _saturated(config, last["after"]) else None)
         state, start = info.state, info.completed + 1
     else:
         config.validate()
@@ -140,7 +145,8 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
                 n, ended = _kept(config, task, info)
                 info = log.restart(config, info.records[:n])
                 if ended is not None:
-                    return _finish(log, info.last, ended)
+                    return _finish(log, info.last, ended,
+                                   "saturated" if _saturated(config, info.last["after"]) else None)
                 state, start = info.state, info.completed + 1
             return _loop(config, amap, robot, task, log, state, start, progress)
     finally:
@@ -188,8 +194,18 @@ def _kept(config: RunConfig, task: Task, info) -> tuple[int, bool | None]:
             return k - 1, None
         if verdict:
             return k, True
+        if _saturated(config, rec["after"]):
+            return k, False
     n = min(len(records), config.max_generations)
     return n, (False if n == config.max_generations else None)
+
+
+#: An output is pinned when its sigmoid's slope y (1 - y) is below this.
+PINNED_SLOPE = 1e-4
+
+
+def _saturated(config: RunConfig, after: dict[str, Any]) -> bool:
+    return bool(config.saturation_patience) and after.get("pinned", 0) >= config.saturation_patience
 
 
 def _check_sizes(net: Network, config: RunConfig, robot: Robot, source: str) -> None:
@@ -211,7 +227,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                          config.step_every, momentum=config.momentum,
                          max_step=config.max_step)
     trust = TrustRegion(config.trust_margin) if config.trust_region else None
-    trials = 0
+    trials, pinned = 0, 0
+    every = snapshot_every(net.n_params)
     if state is not None:
         net.set_params(np.asarray(state["params"], dtype=float))
         opt.set_state(state["optimizer"])
@@ -219,6 +236,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         robot.set_state(state["robot"])
         task.set_state(state["task"])
         trials, x = state["trials"], state["input"]
+        pinned = state.get("pinned", 0)
         if trust is not None:
             trust.set_state(state["trust"])
 
@@ -250,6 +268,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         err = task.error(outcome)
         loss = task.loss(err)
         converged = task.converged(err)
+        if config.saturation_patience:  # consecutive generations with an output pinned
+            pinned = pinned + 1 if not converged and np.min(y * (1 - y)) < PINNED_SLOPE else 0
         lr = opt.schedule.lr(g)
         if not converged and trust is not None and config.explore_strokes and trust.stalled(g):
             # stuck on a local optimum: explore again, start over from a better stroke
@@ -281,23 +301,30 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
                             "task": task.get_state(), "trials": trials, "input": x,
                             "trust": None if trust is None else trust.get_state()}}
-        log.append(row, record)
+        if config.saturation_patience:
+            record["after"]["pinned"] = pinned
+        log.append(row, record, full=g == 1 or g % every == 0, keep_state=every > 1)
         if progress is not None:
             progress(g, config.max_generations, err, converged)
         if converged:
             return _finish(log, record, True)
+        if _saturated(config, record["after"]):
+            return _finish(log, record, False, "saturated")
     return _finish(log, record, False)
 
 
-def _finish(log: RunLog, record: dict[str, Any], converged: bool) -> Result:
+def _finish(log: RunLog, record: dict[str, Any], converged: bool,
+            reason: str | None = None) -> Result:
     """End the run from its last generation's record: network.json (the network that made
-    that generation, marked converged or not) and result.json."""
+    that generation, marked converged or not) and result.json. ``reason`` defaults to
+    ``converged`` or ``max_generations``."""
     net = Network.from_dict(record["network"])
     log.save_trained(json.dumps({**net.to_dict(), "converged": converged,
                                  "generation": record["generation"]}, indent=1) + "\n")
     result = Result("converged" if converged else "not_converged", record["generation"],
                     record["after"]["trials"], record["error"], record["angles_deg"],
-                    log.folder, net)
+                    log.folder, net,
+                    reason or ("converged" if converged else "max_generations"))
     log.write_result(result.to_dict())
     return result
 

@@ -9,14 +9,19 @@ Layout of a run directory::
                       started or resumed the run), <task columns>
     networks.jsonl    one JSON line per generation: the network that produced it and the
                       learner's state after its update (network, optimizer, generator,
-                      robot, task) -- the source of truth for --resume
+                      robot, task) -- the source of truth for --resume. For networks of
+                      more than COMPACT_PARAMS (200) parameters (H >= 50), only every
+                      SNAPSHOT_EVERY-th (100th) line and the first are whole; the others
+                      leave out the networks and the state (see ``compact``)
+    state.json        (those large networks only) the last generation's whole record,
+                      rewritten atomically each generation: what --resume needs
     network.json      the network of the last generation, written when the run ends;
                       its "converged" field says whether it met the tolerance
     result.json       how the run ended (converged / not_converged, and "converged");
                       absent while a run is going or was interrupted (resumable)
 
-A generation is *complete* when its networks.jsonl line is; its CSV row is written and
-fsynced just before. Whatever instant a run is killed at, the records hold every completed
+A generation is *complete* when its networks.jsonl line is (with state.json: when
+state.json is); its CSV row is written and fsynced just before. Whatever instant a run is killed at, the records hold every completed
 generation, and :meth:`RunLog.resume` drops at most the one half-written generation.
 """
 
@@ -46,6 +51,12 @@ NETS = "networks.jsonl"
 TRAINED = "network.json"
 RESULT = "result.json"
 LOCK = ".lock"
+STATE = "state.json"
+
+#: Networks with more parameters than this have compact networks.jsonl lines, a whole
+#: record every SNAPSHOT_EVERY generations, and the last generation's in state.json.
+COMPACT_PARAMS = 200
+SNAPSHOT_EVERY = 100
 
 
 @contextlib.contextmanager
@@ -213,6 +224,7 @@ class RunLog:
             if states and states[-1]["generation"] != len(states):
                 raise BadInput(f"{str(folder / NETS)!r} is out of order: the run's records "
                                "were edited; start a new run")
+            states = _with_state(folder, states)
             _repair(folder, columns, states)
             log = cls(folder, columns, lock)
         except BaseException:
@@ -227,9 +239,20 @@ class RunLog:
 
         Each step leaves a resumable run if the process is killed between two: result.json
         and network.json go first (the run is then merely interrupted), the records are
-        cut back next (they replay exactly under the old config), config.json last."""
+        cut back next (state.json, if kept, just before; they replay exactly under the old
+        config), config.json last."""
+        if records and not is_full(records[-1]):
+            raise BadInput(f"generation {len(records)} of {str(self.folder)!r} has no saved "
+                           f"learner state (networks of more than {COMPACT_PARAMS} parameters "
+                           f"keep it every {SNAPSHOT_EVERY} generations), so the run cannot go "
+                           "on from there: start a new run with these settings")
         for name in (RESULT, TRAINED):
             (self.folder / name).unlink(missing_ok=True)
+        if (self.folder / STATE).exists():  # first: the records after it are not complete
+            if records:
+                atomic_write(self.folder / STATE, json.dumps(records[-1], separators=(",", ":")))
+            else:
+                (self.folder / STATE).unlink()
         self._csv.close()
         self._nets.close()
         _repair(self.folder, self.columns, records)
@@ -242,18 +265,25 @@ class RunLog:
         return Resumed(config, len(records), last and last["after"], None, last, records)
 
     # -- writing ----------------------------------------------------------------------
-    def append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
-        """Write one generation: its CSV row, then its networks.jsonl line; each reaches
-        the disk (flush + fsync) before this returns. Ctrl-C and SIGTERM are held off
-        while the two are written, so a stop never leaves a generation half-recorded."""
+    def append(self, row: dict[str, Any], record: dict[str, Any], full: bool = True,
+               keep_state: bool = False) -> None:
+        """Write one generation: its CSV row, then its networks.jsonl line (the whole
+        record if ``full``, else without the networks: see :func:`compact`), then with
+        ``keep_state`` the whole record into state.json; each reaches the disk (flush +
+        fsync) before this returns. Ctrl-C and SIGTERM are held off while they are
+        written, so a stop never leaves a generation half-recorded."""
         with _signals_deferred():
-            self._append(row, record)
+            self._append(row, record, full, keep_state)
 
-    def _append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
+    def _append(self, row: dict[str, Any], record: dict[str, Any], full: bool = True,
+                keep_state: bool = False) -> None:
         self._write_csv_line([fmt(row.get(c, "")) for c in self.columns])
-        self._nets.write(json.dumps(record, separators=(",", ":")) + "\n")
+        line = record if full else compact(record)
+        self._nets.write(json.dumps(line, separators=(",", ":")) + "\n")
         self._nets.flush()
         os.fsync(self._nets.fileno())
+        if keep_state:
+            atomic_write(self.folder / STATE, json.dumps(record, separators=(",", ":")))
 
     def _write_csv_line(self, cells: list[str]) -> None:
         append_csv_row(self._csv, cells)
@@ -304,6 +334,50 @@ def _signals_deferred():
                 handler(signum, frame)
             elif handler == signal.SIG_DFL:
                 signal.raise_signal(signum)
+
+
+def is_full(record: dict[str, Any]) -> bool:
+    """Whether a networks.jsonl record holds the networks and the learner's whole state."""
+    return "network" in record and "params" in record.get("after", {})
+
+
+def compact(record: dict[str, Any]) -> dict[str, Any]:
+    """A record without its networks: the one that made the generation and the learner's
+    state after it (its parameters, optimizer, generators, robot, task) are left out; the
+    counts (trials, input, pinned) and everything else stay."""
+    out = {k: v for k, v in record.items() if k != "network"}
+    out["after"] = {k: v for k, v in record["after"].items()
+                    if k in ("trials", "input", "pinned")}
+    return out
+
+
+def snapshot_every(n_params: int) -> int:
+    """Generations between two whole records in networks.jsonl: every one up to
+    :data:`COMPACT_PARAMS` network parameters, else every :data:`SNAPSHOT_EVERY` (the last
+    generation's whole record is then kept in state.json)."""
+    return 1 if n_params <= COMPACT_PARAMS else SNAPSHOT_EVERY
+
+
+def _with_state(folder: Path, states: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The completed generations of a run whose lines may be compact: with state.json,
+    those up to its generation (later lines were cut by a kill before it was written),
+    the last one whole."""
+    path = folder / STATE
+    if not path.exists():
+        if states and not is_full(states[-1]):
+            raise BadInput(f"{str(path)!r} is missing: the run's records were damaged; "
+                           "start a new run")
+        return states
+    try:
+        st = json.loads(path.read_text(encoding="utf-8"))
+        g = int(st["generation"])
+    except (OSError, ValueError, KeyError, TypeError):
+        raise BadInput(f"{str(path)!r} is corrupt: the run's records were damaged; start a "
+                       "new run") from None
+    if g > len(states) or not is_full(st):
+        raise BadInput(f"{str(path)!r} does not match {NETS}: the run's records were "
+                       "edited or damaged; start a new run")
+    return states[:g - 1] + [st] if g else []
 
 
 def _complete_lines(path: Path) -> list[dict[str, Any]]:
