@@ -141,6 +141,12 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
             if init is not None:
                 atomic_write(log.folder / INIT_NETWORK, init_text)
         with log:
+            if not resume:
+                try:
+                    return _loop(config, amap, robot, task, log, state, start, progress)
+                except Unreachable:
+                    log.discard()  # no generation was made: leave nothing behind
+                    raise
             if extend:
                 n, ended = _kept(config, task, info)
                 info = log.restart(config, info.records[:n])
@@ -152,6 +158,52 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
     finally:
         if owned:
             robot.close()
+
+
+class Unreachable(BadInput):
+    """The goal is beyond what the robot's exploration strokes measured it can do."""
+
+
+#: How much better than its best exploration stroke a run may hope to end: a goal beyond
+#: REACH_FACTOR times the best measured motion (plus the tolerance) is refused (learning
+#: has ended at 1.7 times the best of 18 exploration strokes: seed 3 of the crawl tests).
+REACH_FACTOR = 4.0
+#: Exploration strokes needed to refuse a goal in a direction none of them moved.
+MIN_SEEN = 8
+
+
+def _check_goal(config: RunConfig, outcomes: list[Outcome]) -> None:
+    """Refuse a crawl distance or a turn beyond what the exploration strokes measured,
+    before any generation is made (raises :class:`Unreachable`)."""
+    if config.task == "crawl" and config.required_dx_cm is not None:
+        want, name, unit, flag = config.required_dx_cm, "moved", "cm", "--distance"
+        seen = [o.dx_cm for o in outcomes]
+    elif config.task == "turn":
+        want, name, unit, flag = config.turn_deg, "turned", "deg", "--turn"
+        seen = [o.dheading_deg for o in outcomes]
+    else:
+        return
+    seen = [float(v) for v in seen if math.isfinite(v)]
+    if not seen or abs(want) <= config.tolerance:
+        return
+    best = max(seen) if want > 0 else min(seen)
+    if best * want > 0 and abs(want) - config.tolerance <= REACH_FACTOR * abs(best):
+        return
+    if best * want <= 0 and len(seen) < MIN_SEEN:
+        return  # too few strokes to tell
+    way = {"--distance": ("forward", "backward"),
+           "--turn": ("counter-clockwise (+)", "clockwise (-)")}[flag][0 if want > 0 else 1]
+    reached = max(0.0, best * math.copysign(1.0, want))  # how far it went the wanted way
+    limit = REACH_FACTOR * reached
+    if limit > config.tolerance:
+        hint = f"give a {flag} between 0 and {math.copysign(limit, want):.1f}"
+    else:
+        hint = f"it does not go {way}: give a {flag} of the other sign"
+    if flag == "--distance":
+        hint += ", or --distance max for the most it can do"
+    raise Unreachable(f"{flag} {want:g} {unit} per stroke is beyond this robot: its "
+                      f"{len(outcomes)} exploration strokes {name} at most {reached:.1f} {unit} "
+                      f"{way}: {hint}")
 
 
 #: Settings ``--resume`` may change: they decide only when the run ends.
@@ -256,6 +308,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
         best, _ = explore()
+        _check_goal(config, [o for kind, o in strokes if kind == "explore"])
         if best is not None:
             fit_outputs(net, x, best)
     for g in range(start, config.max_generations + 1):

@@ -33,7 +33,6 @@ import fcntl
 import io
 import json
 import os
-import shutil
 import signal
 import tempfile
 import threading
@@ -177,6 +176,7 @@ class RunLog:
         try:
             folder.mkdir(parents=True, exist_ok=True)
             log = cls(folder, columns, _lock(folder))
+            log._made = made
             log._write_csv_line(columns)
             # config.json last: a directory that has it has the rest (a kill before it
             # leaves a directory without a run, which --out reports as not empty)
@@ -189,8 +189,7 @@ class RunLog:
                     with contextlib.suppress(OSError):
                         (folder / name).unlink()
                 log.close()
-            if made is not None:
-                shutil.rmtree(made, ignore_errors=True)  # only what this call made
+            _remove_made(folder, made)  # only what this call made, and only if empty
             raise BadInput(f"--out {str(folder)!r} cannot be made or written "
                            f"({(exc.strerror or type(exc).__name__).lower()}): give a folder "
                            "you can write to, e.g. --out runs/mine") from None
@@ -295,6 +294,15 @@ class RunLog:
     def write_result(self, result: dict[str, Any]) -> None:
         atomic_write(self.folder / RESULT, json.dumps(result, indent=2) + "\n")
 
+    def discard(self) -> None:
+        """Remove a new run that made no generation: its files, and the folders
+        :meth:`create` made for it (a folder that was there stays, empty)."""
+        self.close()
+        for name in (CSV, NETS, CONFIG, STATE, LOCK):
+            with contextlib.suppress(OSError):
+                (self.folder / name).unlink()
+        _remove_made(self.folder, getattr(self, "_made", None))
+
     def close(self) -> None:
         for f in (self._csv, self._nets, self._lock):
             if not f.closed:
@@ -334,6 +342,20 @@ def _signals_deferred():
                 handler(signum, frame)
             elif handler == signal.SIG_DFL:
                 signal.raise_signal(signum)
+
+
+def _remove_made(folder: Path, made: Path | None) -> None:
+    """Remove ``folder`` and its parents up to ``made`` (the first one that did not
+    exist before), each only if it is empty: what another process put there stays."""
+    if made is None:
+        return
+    for p in [folder, *folder.parents]:
+        try:
+            p.rmdir()
+        except OSError:
+            return
+        if p == made:
+            return
 
 
 def is_full(record: dict[str, Any]) -> bool:
