@@ -13,7 +13,8 @@ view (x-y: chassis outline turned by its yaw, the arm, the path so far), with th
   the stroke's poses faint and the commanded pose (end of the sweep) bold.
 
 The real robot's trace holds the servo angles only (no chassis pose): its frames draw the
-arm from the angles with the model's geometry, the chassis held at the origin.
+arm from the angles with the model's geometry, the chassis at the origin, pitched nose up
+about its rear axle where the arm would otherwise reach below the ground.
 """
 
 from __future__ import annotations
@@ -154,9 +155,30 @@ def _stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geometry
                       sh, el, tip, contact, servo, phase, True)
     sh, el, tip, z0 = _arm_points(servo, geometry)
     chassis = np.tile([0.0, 0.0, z0], (n, 1))
+    pitch, chassis, sh, el, tip = _lifted(chassis, sh, el, tip, z0)
     return Stroke(g, s.get("kind", "main"), number, list(s.get("angles_deg", [])), t, chassis,
-                  np.zeros(n), np.zeros(n), sh, el, tip, tip[:, 2] < CONTACT_Z_M, servo,
+                  np.zeros(n), pitch, sh, el, tip, tip[:, 2] < CONTACT_Z_M, servo,
                   phase, False)
+
+
+def _lifted(chassis, sh, el, tip, z0: float):
+    """Where the arm drawn from the angles alone would put its tip below the ground, the
+    robot pitched nose up about its rear wheels' axle until the tip is on the ground (what
+    the real robot does: the arm lifts the front). Returns (pitch_deg, chassis, shoulder,
+    elbow, tip), all per sample."""
+    pivot = np.array([_WHEEL[0][0], 0.0, z0])  # the axle, in the world (chassis at rest)
+    d = tip - pivot
+    r = np.hypot(d[:, 0], d[:, 2])
+    phi = np.arctan2(d[:, 2], d[:, 0])
+    theta = np.where(tip[:, 2] < 0.0, phi + np.arcsin(np.clip(z0 / r, -1.0, 1.0)), 0.0)
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+
+    def turn(p):  # about y through the pivot, as _rot turns chassis points by a pitch
+        q = p - pivot
+        return pivot + np.column_stack([c[:, 0] * q[:, 0] + s[:, 0] * q[:, 2], q[:, 1],
+                                        -s[:, 0] * q[:, 0] + c[:, 0] * q[:, 2]])
+
+    return np.degrees(theta), turn(chassis), turn(sh), turn(el), turn(tip)
 
 
 def _arm_geometry() -> dict[str, np.ndarray]:

@@ -29,12 +29,13 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
     fig, axes = plt.subplots(2 if physical else 1, 1, figsize=(7, 6.4 if physical else 4.2),
                              sharex=True, squeeze=False)
     ax = axes[0, 0]
+    reached = "" if cfg.get("robot", "kinematic") == "kinematic" else " reached"
     for k, color in ((1, "tab:blue"), (2, "tab:orange")):
-        ax.plot(gens, floats(rows, f"servo{k}_deg"), color=color, label=f"servo {k}")
+        ax.plot(gens, floats(rows, f"servo{k}_deg"), color=color, label=f"servo {k}{reached}")
         if cfg["task"] == "target":
             ax.axhline(cfg["target"][k - 1], color=color, ls="--", lw=1,
                        label=f"required {k}: {cfg['target'][k - 1]:g}°")
-    ax.set_ylabel("servo angle (°)")
+    ax.set_ylabel(f"servo angle{reached} (°)")
     ax.set_title(f"Evolution of the neural network (H={cfg['hidden']}, lr={cfg['lr']}, "
                  f"{cfg['optimizer']}, tolerance={cfg['tolerance']:g})")
     ax.grid(alpha=0.3)
@@ -60,12 +61,13 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
                              figsize=(7, 3.2 * len(err_cols) if physical else 4.2))
     for i, (c, marker) in enumerate(zip(err_cols, ("o", "s", "^", "v"))):
         ax = axes[i if physical else 0, 0]
-        ax.scatter(gens, floats(rows, c), s=10, marker=marker, label=c)
+        ax.scatter(gens, floats(rows, c), s=10, marker=marker, label=ERROR_LABELS.get(c, c))
         ax.axhline(0, color="k", lw=0.8)
         if i == 0 or physical:
             ax.axhspan(-tols[c], tols[c], color="tab:green", alpha=0.15,
                        label=f"tolerance ±{tols[c]:g}")
-        ax.set_ylabel("error (required - actual)" if not physical else c)
+        ax.set_ylabel("error, required - reached (°)" if not physical
+                      else ERROR_LABELS.get(c, c))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[0, 0].set_title("Generation error scatter plot")
@@ -73,6 +75,12 @@ def write_figures(meta: dict, rows: list[dict[str, str]], out: Path) -> list[Pat
     paths.append(_save(fig, out / "errors.png"))
     plt.close("all")
     return paths
+
+
+#: Axis and legend labels of the error columns, with units.
+ERROR_LABELS = {"error1_deg": "servo 1 error (°)", "error2_deg": "servo 2 error (°)",
+                "error_dx_cm": "dx error, required - measured (cm)",
+                "error_heading_deg": "heading error, required - measured (°)"}
 
 
 def _tolerances(cfg: dict, err_cols: list[str]) -> dict[str, float]:

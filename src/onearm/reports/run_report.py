@@ -29,6 +29,15 @@ def table_columns(meta: dict) -> list[str]:
     return cols[:i] + [c for c in _MOTION if c in cols and "dx_cm" in cols]
 
 
+def _title(col: str, meta: dict) -> str:
+    """A column's title; on robots with real servos (sim, pi) the servo angles are the
+    reached ones, which may differ from the network's command."""
+    robot = meta.get("config", {}).get("robot", "kinematic")
+    if robot != "kinematic" and col in ("servo1_deg", "servo2_deg"):
+        return f"Servo {col[5]} reached (°)"
+    return _TITLES.get(col, col)
+
+
 def _cell(v: str) -> str:
     if v == "":
         return ""
@@ -48,7 +57,7 @@ def generation_table(meta: dict, rows: list[dict[str, str]]) -> str:
     wanted = [g for g in PAPER_ROWS if g < last] + [last]
     by_gen = {int(r["generation"]): r for r in rows}
     cols = table_columns(meta)
-    head = ["Generation"] + [_TITLES.get(c, c) for c in cols[1:]]
+    head = ["Generation"] + [_title(c, meta) for c in cols[1:]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in wanted:
         r = by_gen[g]

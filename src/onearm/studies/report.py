@@ -125,6 +125,27 @@ def _plt():
     return plt
 
 
+def _tidy(fig) -> None:
+    """Axes a reader reads at once: whole-number ticks on a hidden-size axis, and log axes
+    labelled with plain numbers (60, not 6x10^1) where matplotlib puts a label."""
+    from matplotlib import ticker
+
+    class PlainLog(ticker.LogFormatterSciNotation):
+        def __call__(self, x, pos=None):
+            return f"{x:g}" if super().__call__(x, pos) else ""
+
+    for ax in fig.axes:
+        for axis, label in ((ax.xaxis, ax.get_xlabel()), (ax.yaxis, ax.get_ylabel())):
+            if "hidden" in label:
+                axis.set_major_locator(ticker.MaxNLocator(integer=True))
+            if axis.get_scale() == "log":
+                for get, put in ((axis.get_major_formatter, axis.set_major_formatter),
+                                 (axis.get_minor_formatter, axis.set_minor_formatter)):
+                    old = get()
+                    put(PlainLog(base=10, labelOnlyBase=getattr(old, "labelOnlyBase", False),
+                                 minor_thresholds=getattr(old, "minor_thresholds", (1, 0.4))))
+
+
 def _line(ax, xs, stats, label, color=None):
     line, = ax.plot(xs, stats[:, 1], marker="o", ms=3, label=label, color=color)
     ax.fill_between(xs, stats[:, 0], stats[:, 2], alpha=0.18, color=line.get_color())
@@ -158,6 +179,7 @@ def fig_hidden(t: Table, path: Path, plt) -> dict[str, Any]:
                 title=f"tolerance {tol:g}°, by learning rate")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
+    _tidy(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return info
@@ -174,6 +196,7 @@ def fig_lr(t: Table, path: Path, plt) -> None:
            title=f"tolerance {tol:g}°: median and p10-p90 over seeds")
     ax.legend(fontsize=8)
     fig.tight_layout()
+    _tidy(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -209,6 +232,7 @@ def fig_overshoot(t: Table, path: Path, plt) -> None:
         ax.legend(fontsize=8)
     fig.suptitle(f"overshoot before meeting tolerance {tol:g}°", fontsize=10)
     fig.tight_layout()
+    _tidy(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -222,6 +246,7 @@ def fig_tolerance(t: Table, path: Path, plt) -> None:
            yscale="log", title="all hidden sizes: median and p10-p90")
     ax.legend(fontsize=8)
     fig.tight_layout()
+    _tidy(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -246,6 +271,7 @@ def fig_errors(t: Table, path: Path, plt) -> None:
                 title="by learning rate (all tolerances)")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
+    _tidy(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -275,6 +301,7 @@ def fig_methods(t: Table, path: Path, plt) -> None:
     ax.set(ylabel="generations (box: quartiles, whiskers: p10-p90)", yscale="log",
            title="optimizers and schedules, every other setting pooled")
     fig.tight_layout()
+    _tidy(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
