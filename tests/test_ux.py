@@ -502,3 +502,16 @@ def test_study_figures_integer_hidden_ticks_and_plain_log_labels(tmp_path, monke
 def test_the_study_folder_sweep_help_suggests_is_ignored_by_git():
     ignored = (ROOT / ".gitignore").read_text().split()
     assert "studies/" in ignored or "/studies/" in ignored
+
+
+def test_resuming_a_pi_run_says_it_is_not_exact(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    d = tmp_path / "p"
+    code, _, err = run(capsys, "train", "--robot", "pi", "--emulate", "--task", "crawl",
+                       "--explore", "2", "--max-generations", "1", "--tolerance", "0.01",
+                       "--quiet", "--out", str(d))
+    assert code == 3, err
+    code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "2")
+    assert "not as an uninterrupted run would" in err and code in (0, 3)
+    text = (ROOT / "README.md").read_text()
+    assert "--emulate" in text and "resume exactly" in text

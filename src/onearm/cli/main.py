@@ -166,6 +166,12 @@ def progress_line(g: int, g_max: int, err) -> str:
     return f"generation {g}/{g_max} largest |error| {worst}"
 
 
+#: Said when a Pi run resumes (README, "Records, resume, reports").
+PI_RESUME = ("the Pi robot's world is not saved with the run (the real robot's place, "
+             "battery and servos; in --emulate, the emulated devices start afresh): the run "
+             "goes on from its last recorded generation, not as an uninterrupted run would")
+
+
 class _Bar:
     """A one-line progress bar on stderr; silent when stderr is not a terminal."""
 
@@ -198,6 +204,11 @@ def _cmd_train(args) -> int:
             raise BadInput("--resume continues a run with its saved config: give no other "
                            "settings with it than --max-generations or --tolerance")
         run_dir, config, resume, made = Path(args.resume), None, True, False
+        if (run_dir / "config.json").is_file() and not (run_dir / "result.json").exists() \
+                or extend:
+            saved = load_json_config(run_dir / "config.json")
+            if saved.robot == "pi":
+                print(f"onearm: note: {PI_RESUME}", file=sys.stderr)
     else:
         if args.out is not None and not args.out.strip():
             raise BadInput("--out '' is empty: give a directory, e.g. --out runs/mine, or "
