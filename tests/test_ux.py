@@ -264,14 +264,17 @@ def test_resume_with_a_tighter_tolerance_equals_a_fresh_run(tmp_path, capsys):
     assert (a / "network.json").read_text() == (b / "network.json").read_text()
 
 
-def test_resume_with_a_looser_tolerance_ends_where_a_fresh_run_would(tmp_path, capsys):
-    a, b = tmp_path / "a", tmp_path / "b"
+def test_resume_never_drops_recorded_generations(tmp_path, capsys):
+    a = tmp_path / "a"
     base = [x for x in SLOW_CASE if x not in ("--tolerance", "0.001")]
     assert run(capsys, *base, "--tolerance", "1", "--out", str(a))[0] == 0
-    assert run(capsys, "train", "--resume", str(a), "--tolerance", "5")[0] == 0
-    assert run(capsys, *base, "--tolerance", "5", "--out", str(b))[0] == 0
-    assert _rows(a) == _rows(b)
-    assert json.loads((a / "result.json").read_text()) == json.loads((b / "result.json").read_text())
+    before = {p.name: p.read_bytes() for p in a.iterdir()}
+    n = len(_rows(a))
+    for change in (["--tolerance", "5"], ["--max-generations", "10"],
+                   ["--max-generations", str(n - 1)]):
+        code, _, err = run(capsys, "train", "--resume", str(a), *change)
+        assert code == 2 and one_line(err) and "start a new run" in err
+        assert {p.name: p.read_bytes() for p in a.iterdir()} == before
 
 
 def test_resume_still_refuses_settings_that_change_the_run(tmp_path, capsys):
@@ -515,3 +518,9 @@ def test_resuming_a_pi_run_says_it_is_not_exact(tmp_path, capsys):
     assert "not as an uninterrupted run would" in err and code in (0, 3)
     text = (ROOT / "README.md").read_text()
     assert "--emulate" in text and "resume exactly" in text
+
+
+def test_check_with_an_imu_setting_that_is_not_a_table(tmp_path, capsys):
+    (tmp_path / "r.toml").write_text("imu = 3\n")
+    code, _, err = run(capsys, "check", "--robot-config", str(tmp_path / "r.toml"))
+    assert code == 2 and one_line(err) and "[imu]" in err

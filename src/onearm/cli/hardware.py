@@ -48,6 +48,9 @@ def _imu_address(path: str | None) -> tuple[int, int]:
         return 1, 0x68
 
     imu = load_toml(path).get("imu", {})
+    if not isinstance(imu, dict):
+        raise BadInput(f"{path}: imu {imu!r} is invalid: give a table, e.g. [imu] with "
+                       "bus = 1 and address = 0x68")
     try:
         addr = imu.get("address", 0x68)
         return int(imu.get("bus", 1)), int(addr, 0) if isinstance(addr, str) else int(addr)

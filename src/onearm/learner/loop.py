@@ -149,6 +149,11 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
                     raise
             if extend:
                 n, ended = _kept(config, task, info)
+                if n < info.completed - 1 or config.max_generations < info.completed:
+                    raise BadInput(f"with {_changes(extend)} the run would have ended at "
+                                   f"generation {n if ended is not None else n + 1} of its "
+                                   f"{info.completed}: resume does not drop recorded "
+                                   "generations; start a new run with these settings")
                 info = log.restart(config, info.records[:n])
                 if ended is not None:
                     return _finish(log, info.last, ended,
@@ -224,6 +229,10 @@ def _extended(config: RunConfig, extend: dict[str, Any], log: RunLog | None) -> 
         if log is not None:
             log.close()
         raise
+
+
+def _changes(extend: dict[str, Any]) -> str:
+    return " and ".join(f"--{k.replace('_', '-')} {v:g}" for k, v in extend.items())
 
 
 def _kept(config: RunConfig, task: Task, info) -> tuple[int, bool | None]:

@@ -20,7 +20,8 @@ def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | No
     except FileNotFoundError:
         raise BadInput(f"{str(run_dir)!r} holds no config.json: not an onearm run") from None
     except (OSError, json.JSONDecodeError):
-        raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt") from None
+        raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt: restore it from a copy; "
+                       "without it the run cannot be read") from None
     rows = read_rows(run_dir)
     _check_rows(run_dir, rows)
     result = None
