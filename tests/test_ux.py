@@ -190,6 +190,13 @@ def test_default_run_folders_never_collide(tmp_path, capsys, monkeypatch):
     assert a != b and a.is_dir() and b.is_dir() and str(os.getpid()) in a.name
 
 
+def test_a_refused_run_leaves_no_default_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "train", "--robot", "pi", "--task", "crawl")
+    assert code == 2 and one_line(err)
+    assert not (tmp_path / "runs").exists()
+
+
 def test_scripts_run_uses_a_folder_of_its_own():
     text = (ROOT / "scripts" / "run").read_text()
     assert "mkdir \"$out\"" in text and "$$" in text

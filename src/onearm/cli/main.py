@@ -7,6 +7,7 @@ Exit codes: 0 trained / done, 1 unexpected error, 2 bad input, 3 not converged,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import math
 import os
@@ -203,7 +204,7 @@ def _cmd_train(args) -> int:
                                           for n in TRAIN_FIELDS if n not in EXTENDABLE):
             raise BadInput("--resume continues a run with its saved config: give no other "
                            "settings with it than --max-generations or --tolerance")
-        run_dir, config, resume, made = Path(args.resume), None, True, False
+        run_dir, config, resume, made, runs_made = Path(args.resume), None, True, False, False
         if (run_dir / "config.json").is_file() and not (run_dir / "result.json").exists() \
                 or extend:
             saved = load_json_config(run_dir / "config.json")
@@ -218,14 +219,18 @@ def _cmd_train(args) -> int:
         if warning:
             print(f"onearm: {warning}", file=sys.stderr)
         made = args.out is None
+        runs_made = made and not Path("runs").exists()
         run_dir, resume = Path(args.out) if args.out else _default_out(config), False
     bar = _Bar(sys.stderr.isatty() and not args.quiet)
     try:
         try:
             result = train(config, run_dir, resume=resume, progress=bar, extend=extend)
         except BaseException:
-            if not resume and made and not any(run_dir.iterdir()):
+            if not resume and made and run_dir.is_dir() and not any(run_dir.iterdir()):
                 run_dir.rmdir()  # the folder this command made, left empty by a refusal
+                if runs_made:
+                    with contextlib.suppress(OSError):
+                        run_dir.parent.rmdir()  # runs/ too, if this made it and it is empty
             raise
     except KeyboardInterrupt:
         bar.end()
