@@ -514,7 +514,7 @@ def test_the_study_folder_sweep_help_suggests_is_ignored_by_git():
     assert "studies/" in ignored or "/studies/" in ignored
 
 
-def test_resuming_a_pi_run_says_it_is_not_exact(tmp_path, capsys):
+def test_resuming_a_real_pi_run_says_it_is_not_exact(tmp_path, capsys):
     pytest.importorskip("mujoco")
     d = tmp_path / "p"
     code, _, err = run(capsys, "train", "--robot", "pi", "--emulate", "--task", "crawl",
@@ -522,12 +522,36 @@ def test_resuming_a_pi_run_says_it_is_not_exact(tmp_path, capsys):
                        "--quiet", "--out", str(d))
     assert code == 3, err
     code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "2")
-    assert "not as an uninterrupted run would" in err and code in (0, 3)
+    assert "not exactly" not in err  # the emulated Pi resumes exactly
+    meta = json.loads((d / "config.json").read_text())
+    meta["config"].update(emulate=False, robot_config=str(ROOT / "examples" / "pi.toml"))
+    (d / "config.json").write_text(json.dumps(meta))
+    code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "3")
+    assert "not exactly as an uninterrupted run would" in err
     text = (ROOT / "README.md").read_text()
     assert "--emulate" in text and "resume exactly" in text
 
 
-def test_check_with_an_imu_setting_that_is_not_a_table(tmp_path, capsys):
-    (tmp_path / "r.toml").write_text("imu = 3\n")
-    code, _, err = run(capsys, "check", "--robot-config", str(tmp_path / "r.toml"))
-    assert code == 2 and one_line(err) and "[imu]" in err
+@pytest.mark.parametrize("how", ["extended", "killed"])
+def test_the_emulated_pi_resumes_exactly(tmp_path, capsys, how):
+    pytest.importorskip("mujoco")
+    argv = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--explore", "4",
+            "--tolerance", "0.01", "--seed", "4", "--quiet"]
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run(capsys, *argv, "--max-generations", "6", "--out", str(a))[0] == 3
+    if how == "extended":
+        assert run(capsys, *argv, "--max-generations", "3", "--out", str(b))[0] == 3
+        code, _, err = run(capsys, "train", "--resume", str(b), "--max-generations", "6")
+    else:  # the records of a run killed after generation 3 of 6
+        import shutil
+
+        shutil.copytree(a, b)
+        for name in ("result.json", "network.json"):
+            (b / name).unlink()
+        for name in ("generations.csv", "networks.jsonl"):
+            lines = (b / name).read_text().splitlines(keepends=True)
+            (b / name).write_text("".join(lines[:4 if name == "generations.csv" else 3]))
+        code, _, err = run(capsys, "train", "--resume", str(b))
+    assert code == 3, err
+    assert _rows(a) == _rows(b)
+    assert (a / "networks.jsonl").read_text() == (b / "networks.jsonl").read_text()

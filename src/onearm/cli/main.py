@@ -167,10 +167,10 @@ def progress_line(g: int, g_max: int, err) -> str:
     return f"generation {g}/{g_max} largest |error| {worst}"
 
 
-#: Said when a Pi run resumes (README, "Records, resume, reports").
-PI_RESUME = ("the Pi robot's world is not saved with the run (the real robot's place, "
-             "battery and servos; in --emulate, the emulated devices start afresh): the run "
-             "goes on from its last recorded generation, not as an uninterrupted run would")
+#: Said when a run of the real Pi resumes (README, "Records, resume, reports").
+PI_RESUME = ("the real robot's world (where it stands, its battery, its servos) is not "
+             "saved with the run: it goes on from its last recorded generation, not exactly "
+             "as an uninterrupted run would")
 
 
 class _Bar:
@@ -208,7 +208,7 @@ def _cmd_train(args) -> int:
         if (run_dir / "config.json").is_file() and not (run_dir / "result.json").exists() \
                 or extend:
             saved = load_json_config(run_dir / "config.json")
-            if saved.robot == "pi":
+            if saved.robot == "pi" and not saved.emulate:
                 print(f"onearm: note: {PI_RESUME}", file=sys.stderr)
     else:
         if args.out is not None and not args.out.strip():

@@ -159,7 +159,8 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
                     return _finish(log, info.last, ended,
                                    "saturated" if _saturated(config, info.last["after"]) else None)
                 state, start = info.state, info.completed + 1
-            return _loop(config, amap, robot, task, log, state, start, progress)
+            records = info.records if replays(config) and state is not None else None
+            return _loop(config, amap, robot, task, log, state, start, progress, records)
     finally:
         if owned:
             robot.close()
@@ -269,6 +270,26 @@ def _saturated(config: RunConfig, after: dict[str, Any]) -> bool:
     return bool(config.saturation_patience) and after.get("pinned", 0) >= config.saturation_patience
 
 
+def replays(config: RunConfig) -> bool:
+    """Whether a resumed run rebuilds its robot's world by making its recorded strokes
+    again: the emulated Pi, whose devices (fake clock, PWM, MPU6050 FIFO and noise, the
+    MuJoCo world behind them) have no saved state but are deterministic."""
+    return config.robot == "pi" and config.emulate
+
+
+def _replay(robot: Robot, records: list[dict[str, Any]], trials: int) -> None:
+    """Make every recorded stroke again, in order, with the command it was given: a fresh
+    emulated world then is where the interrupted one was after its last recorded
+    generation."""
+    commands = [s["command_deg"] for r in records for s in r.get("strokes", [])
+                if "command_deg" in s]
+    if len(commands) != trials:
+        raise BadInput(f"the records hold {len(commands)} of the run's {trials} strokes, so "
+                       "the emulated world cannot be made again: start a new run")
+    for c in commands:
+        robot.perform(np.asarray(c, dtype=float))
+
+
 def _check_sizes(net: Network, config: RunConfig, robot: Robot, source: str) -> None:
     want = (1, config.hidden, robot.n_servos)
     if net.sizes != want:
@@ -277,7 +298,8 @@ def _check_sizes(net: Network, config: RunConfig, robot: Robot, source: str) -> 
 
 
 def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunLog,
-          state: dict[str, Any] | None, start: int, progress: Progress | None) -> Result:
+          state: dict[str, Any] | None, start: int, progress: Progress | None,
+          replay: list[dict[str, Any]] | None = None) -> Result:
     rng = np.random.default_rng(config.seed)
     net = Network.random(config.hidden, rng, n_in=1, n_out=robot.n_servos)
     x = config.input_value if config.input_value is not None else float(rng.uniform(0.0, 1.0))
@@ -301,13 +323,16 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         if trust is not None:
             trust.set_state(state["trust"])
 
-    strokes: list[tuple[str, Outcome]] = []
+    if replay is not None:
+        _replay(robot, replay, trials)
+    strokes: list[tuple[str, Outcome, np.ndarray]] = []
 
     def perform(y: np.ndarray, kind: str) -> Outcome:
         nonlocal trials
         trials += 1
-        outcome = robot.perform(amap.denormalize(y))
-        strokes.append((kind, outcome))
+        command = amap.denormalize(y)
+        outcome = robot.perform(command)
+        strokes.append((kind, outcome, command))
         return outcome
 
     t0 = time.perf_counter()
@@ -317,7 +342,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
         best, _ = explore()
-        _check_goal(config, [o for kind, o in strokes if kind == "explore"])
+        _check_goal(config, [o for kind, o, _ in strokes if kind == "explore"])
         if best is not None:
             fit_outputs(net, x, best)
     for g in range(start, config.max_generations + 1):
@@ -357,8 +382,9 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                "time_s": time.perf_counter() - t0, **task.row(outcome)}
         record = {"generation": g, "network": used, "converged": converged,
                   "error": _json_floats(err), "angles_deg": _json_floats(angles),
-                  "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
-                               "trace": o.trace} for k, o in strokes if o.trace is not None],
+                  "strokes": [{"kind": k, "command_deg": [float(a) for a in c],
+                               "angles_deg": [float(a) for a in o.angles_deg],
+                               "trace": o.trace} for k, o, c in strokes if o.trace is not None],
                   "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
                             "task": task.get_state(), "trials": trials, "input": x,
