@@ -302,6 +302,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"onearm: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # the reader of the output left (| head): stop quietly, as
+        if debug:            # a command killed by SIGPIPE would
+            raise
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except OSError as exc:  # a path the system refuses: bad input, named with the fix
         if debug:
             raise
