@@ -65,8 +65,9 @@ def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
         raise BadInput(f"{str(run_dir)!r} has not ended, so it has no {task} stroke yet: "
                        f"finish it with onearm train --resume {run_dir}")
     if not (run_dir / "network.json").exists():  # ended before runs kept their last network
-        raise BadInput(f"{str(run_dir)!r} did not converge and kept no network: train it "
-                       f"further with onearm train --resume {run_dir} --max-generations N")
+        n = result.get("generations", 0)
+        raise BadInput(f"{str(run_dir)!r} has no network.json: write it with onearm train "
+                       f"--resume {run_dir} --max-generations {max(2 * n, n + 1)}")
     last = rows[-1]
     net = load_network(run_dir / "network.json")
     angles = make_angle_map(cfg, robot).denormalize(net.forward(float(last["input"])))
