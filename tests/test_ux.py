@@ -555,3 +555,46 @@ def test_the_emulated_pi_resumes_exactly(tmp_path, capsys, how):
     assert code == 3, err
     assert _rows(a) == _rows(b)
     assert (a / "networks.jsonl").read_text() == (b / "networks.jsonl").read_text()
+
+
+@pytest.fixture
+def read_only(tmp_path):
+    """A folder nobody, root included, can write into (chattr +i), or skip."""
+    import shutil
+
+    if shutil.which("chattr") is None:
+        pytest.skip("no chattr")
+    d = tmp_path / "ro"
+    d.mkdir()
+    made = []
+
+    def make(path=d):
+        if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+            pytest.skip("chattr +i is not allowed here")
+        made.append(path)
+        return path
+
+    yield make
+    for p in made:
+        subprocess.run(["chattr", "-i", str(p)], capture_output=True)
+
+
+def test_train_and_sweep_into_a_read_only_folder(read_only, capsys):
+    d = read_only()
+    code, _, err = run(capsys, *CASE1, "--out", str(d / "run"))
+    assert code == 2 and one_line(err) and str(d / "run") in err
+    pytest.importorskip("pyarrow")
+    code, _, err = run(capsys, "sweep", "--hidden", "2", "--seeds", "1", "--max-generations",
+                       "3", "--out", str(d / "s"))
+    assert code == 2 and one_line(err) and str(d / "s") in err
+    assert list(d.iterdir()) == []
+
+
+def test_report_of_a_run_in_a_read_only_folder(tmp_path, read_only, capsys):
+    d = tmp_path / "r"
+    assert run(capsys, *CASE1, "--max-generations", "3", "--out", str(d))[0] == 3
+    read_only(d)
+    code, _, err = run(capsys, "report", str(d))
+    assert code == 2 and one_line(err) and "--no-plots" in err
+    code, out, _ = run(capsys, "report", str(d), "--no-plots")
+    assert code == 0 and "| Generation |" in out
