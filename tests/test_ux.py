@@ -365,26 +365,29 @@ def test_a_hidden_size_that_cannot_be_useful(tmp_path, capsys):
     assert "hidden 400" in err and "warning" in err
 
 
-def test_records_of_a_large_network_are_bounded_and_resume_exactly(tmp_path, capsys):
-    from onearm.learner.runlog import SNAPSHOT_EVERY
+def test_records_of_a_large_network_are_bounded_and_resume_exactly(tmp_path, capsys,
+                                                                  monkeypatch):
+    from onearm.learner import runlog
 
+    SNAPSHOT_EVERY = 20  # 100 in use; fewer generations here
+    monkeypatch.setattr(runlog, "SNAPSHOT_EVERY", SNAPSHOT_EVERY)
     argv = ["train", "--hidden", "200", "--lr", "0.8", "--seed", "1", "--quiet",
-            "--max-generations", "250"]
+            "--max-generations", "70"]
     a, b = tmp_path / "a", tmp_path / "b"
     assert run(capsys, *argv, "--out", str(a))[0] == 3
     lines = [json.loads(l) for l in (a / "networks.jsonl").read_text().splitlines()]
     whole = [r["generation"] for r in lines if "network" in r]
-    assert whole == [1] + list(range(SNAPSHOT_EVERY, 251, SNAPSHOT_EVERY))
-    per_gen = (a / "networks.jsonl").stat().st_size / 250
-    assert per_gen < 2_000, per_gen  # a whole line of H = 200 is about 30 kB
-    # interrupted at 170 (kill after its line, before state.json): resume equals the whole run
-    assert run(capsys, *argv[:-1], "170", "--out", str(b))[0] == 3
+    assert whole == [1] + list(range(SNAPSHOT_EVERY, 71, SNAPSHOT_EVERY))
+    per_gen = (a / "networks.jsonl").stat().st_size / 70
+    assert per_gen < 3_500, per_gen  # a whole line of H = 200 is about 30 kB
+    # interrupted at 50 (kill after its line, before state.json): resume equals the whole run
+    assert run(capsys, *argv[:-1], "50", "--out", str(b))[0] == 3
     for name in ("result.json", "network.json"):
         (b / name).unlink()
     state = json.loads((b / "state.json").read_text())
     with open(b / "networks.jsonl", "a") as f:
-        f.write(json.dumps({**state, "generation": 171}) + "\n")  # a line state.json lacks
-    assert run(capsys, "train", "--resume", str(b), "--max-generations", "250")[0] == 3
+        f.write(json.dumps({**state, "generation": 51}) + "\n")  # a line state.json lacks
+    assert run(capsys, "train", "--resume", str(b), "--max-generations", "70")[0] == 3
     assert _rows(a) == _rows(b)
     assert (a / "networks.jsonl").read_text() == (b / "networks.jsonl").read_text()
     assert (a / "state.json").read_text() == (b / "state.json").read_text()
@@ -532,17 +535,25 @@ def test_resuming_a_real_pi_run_says_it_is_not_exact(tmp_path, capsys):
     assert "--emulate" in text and "resume exactly" in text
 
 
-@pytest.mark.parametrize("how", ["extended", "killed"])
-def test_the_emulated_pi_resumes_exactly(tmp_path, capsys, how):
+PI_ARGS = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--explore", "4",
+           "--tolerance", "0.01", "--seed", "4", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def pi_reference(tmp_path_factory):
     pytest.importorskip("mujoco")
-    argv = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--explore", "4",
-            "--tolerance", "0.01", "--seed", "4", "--quiet"]
-    a, b = tmp_path / "a", tmp_path / "b"
-    assert run(capsys, *argv, "--max-generations", "6", "--out", str(a))[0] == 3
+    a = tmp_path_factory.mktemp("pi") / "a"
+    assert main([*PI_ARGS, "--max-generations", "5", "--out", str(a)]) == 3
+    return a
+
+
+@pytest.mark.parametrize("how", ["extended", "killed"])
+def test_the_emulated_pi_resumes_exactly(tmp_path, capsys, pi_reference, how):
+    a, b = pi_reference, tmp_path / "b"
     if how == "extended":
-        assert run(capsys, *argv, "--max-generations", "3", "--out", str(b))[0] == 3
-        code, _, err = run(capsys, "train", "--resume", str(b), "--max-generations", "6")
-    else:  # the records of a run killed after generation 3 of 6
+        assert run(capsys, *PI_ARGS, "--max-generations", "2", "--out", str(b))[0] == 3
+        code, _, err = run(capsys, "train", "--resume", str(b), "--max-generations", "5")
+    else:  # the records of a run killed after generation 3 of 5
         import shutil
 
         shutil.copytree(a, b)
