@@ -338,6 +338,7 @@ def test_a_saturated_network_stops_early_with_the_right_hint(tmp_path, capsys):
     assert "larger --lr" not in out
     result = json.loads((d / "result.json").read_text())
     assert result["reason"] == "saturated" and result["generations"] < 100
+    assert "saturated" in run(capsys, "report", str(d), "--no-plots")[1]
     assert (d / "generations.csv").stat().st_size + (d / "networks.jsonl").stat().st_size < 20e6
 
 

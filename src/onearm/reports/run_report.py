@@ -85,7 +85,9 @@ def summary(meta: dict, rows: list[dict[str, str]], result: dict | None) -> str:
         gens = f"{n} generation{'s' if n != 1 else ''}"
         end = (f"trained in {gens} ({result['trials']} strokes)"
                if result["status"] == "converged"
-               else f"{result['status'].replace('_', ' ')} after {gens}")
+               else f"{result['status'].replace('_', ' ')} after {gens}"
+               + (": the network saturated (an output pinned at 0 or 1)"
+                  if result.get("reason") == "saturated" else ""))
     return head + "\n" + end + "\n"
 
 
