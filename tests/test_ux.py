@@ -610,3 +610,34 @@ def test_report_of_a_run_in_a_read_only_folder(tmp_path, read_only, capsys):
     assert code == 2 and one_line(err) and "--no-plots" in err
     code, out, _ = run(capsys, "report", str(d), "--no-plots")
     assert code == 0 and "| Generation |" in out
+
+
+def test_two_main_jobs_started_together_each_report_their_own_run(tmp_path):
+    import shutil
+
+    repo = tmp_path / "repo"
+    shutil.copytree(ROOT / "scripts", repo / "scripts")
+    shutil.copy(ROOT / "pyproject.toml", repo / "pyproject.toml")
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    (venv / "bin" / "python").write_text("#!/bin/sh\nexit 0\n")
+    (venv / "bin" / "onearm").write_text(
+        "#!/bin/sh\n"  # a stand-in: train makes the run's config.json, every call is logged
+        f"echo \"$PPID $*\" >> {tmp_path}/log\n"
+        "if [ \"$1\" = train ]; then while [ $# -gt 0 ]; do\n"
+        "  if [ \"$1\" = --out ]; then touch \"$2/config.json\"; fi; shift; done; exit 3; fi\n")
+    for exe in ("python", "onearm"):
+        (venv / "bin" / exe).chmod(0o755)
+    env = {**os.environ, "ONEARM_VENV": str(venv)}
+    procs = [subprocess.Popen(["bash", str(repo / "scripts" / "run")], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    assert [p.wait() for p in procs] == [3, 3]
+    calls = [l.split() for l in (tmp_path / "log").read_text().splitlines()]
+    trains = {c[0]: c[c.index("--out") + 1] for c in calls if c[1] == "train"}
+    assert len(set(trains.values())) == 2
+    for pid, cmd, folder, *_ in calls:
+        if cmd in ("report", "animate"):
+            assert folder == trains[pid]  # the folder its own train made
+    by_folder = {f: [c[1] for c in calls if len(c) > 2 and c[2] == f] for f in trains.values()}
+    assert all(v == ["report", "animate", "animate"] for v in by_folder.values()), by_folder
