@@ -30,7 +30,7 @@ def test_argparse_errors_have_one_prefix(capsys):
     code, _, err = run(capsys, "train", "--bogus")
     assert code == 2 and one_line(err)
     assert err.startswith("onearm: error: ") and err.count("onearm:") == 1
-    assert "--bogus" in err and "--help" in err
+    assert "--bogus" in err and "onearm train --help" in err
 
 
 def test_toml_boolean_where_a_number_is_expected_reads_as_toml(tmp_path, capsys):

@@ -285,7 +285,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
     try:
-        args = parser().parse_args(argv)
+        args, extra = parser().parse_known_args(argv)
+        if extra:
+            raise BadInput(f"unrecognized arguments: {' '.join(extra)} (see onearm "
+                           f"{args.command} --help)")
         previous = signal.signal(signal.SIGTERM, _sigterm)
         try:
             return COMMANDS[args.command](args)
