@@ -21,11 +21,12 @@ ALLOWED = {
     "factory": {"errors", "config", "learner", "robots", "robots.sim", "robots.pi", "tasks"},
     "studies": {"errors", "config", "learner"},
     "reports": {"errors", "learner"},
+    "serve": {"errors", "learner", "reports"},
     "baselines": {"errors", "robots"},
     "reach": {"errors", "config", "factory", "learner", "reports", "robots"},
     "env": {"onearm", "errors", "robots", "robots.sim", "sensing"},
     "cli": {"onearm", "errors", "stopping", "config", "factory", "hardware", "learner",
-            "reach", "reports", "robots", "robots.pi", "studies"},
+            "reach", "reports", "robots", "robots.pi", "serve", "studies"},
     "__main__": {"cli"},
     "onearm": set(),
 }

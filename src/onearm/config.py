@@ -31,6 +31,22 @@ from onearm.learner.angles import PRESETS
 from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
 ROBOTS = ("kinematic", "sim", "pi")
+
+#: Largest hidden layer accepted, and the size above which a run is warned (measured on
+#: Case 1, 20 seeds each, in BENCHMARKS.md: every run converges up to H = 100 at lr 0.8;
+#: at H = 200 none does at lr 0.8; at H = 1000, 35 % do not even at lr 0.1).
+MAX_HIDDEN, WARN_HIDDEN = 1000, 100
+HIDDEN_WHY = ("with one input each output sums H hidden neurons weighted in [-1, 1], so a "
+              "large H starts the outputs pinned at 0 or 1 and its steps (about lr x H/4) "
+              "overshoot")
+
+
+def hidden_warning(config: "RunConfig") -> str | None:
+    """A one-line warning when ``config.hidden`` is above :data:`WARN_HIDDEN`."""
+    if config.hidden <= WARN_HIDDEN:
+        return None
+    return (f"warning: hidden {config.hidden} is above {WARN_HIDDEN}, where runs saturate: "
+            f"{HIDDEN_WHY}; H = 2..40 learns fastest, a smaller --lr helps")
 TASKS = ("target", "crawl", "turn")
 GRADIENTS = ("model", "fd", "spsa")
 
@@ -208,6 +224,15 @@ class RunConfig:
     """How much worse than the best (loss units: about cm for ``crawl``) a stroke must be
     for the trust region to go back."""
 
+    saturation_patience: int = _field(0, flag="--saturation-patience", parse=parse_whole,
+                                      metavar="N", example=20)
+    """Stop the run, not converged (reason ``saturated``), after this many consecutive
+    unconverged generations with an output of the network pinned at 0 or 1 (its sigmoid's
+    slope y(1 - y) below 1e-4, within 0.02 degrees of a servo limit on 0..180): its
+    gradient has vanished and gradient descent cannot move it. 0 never stops. The command
+    line and TOML files default to 20; ``RunConfig()`` and sweeps to 0 (every run to its
+    end, as the vectorized sweep engine does)."""
+
     robot_config: str | None = _field(None, flag="--robot-config", metavar="FILE.toml",
                                       example="examples/pi.toml")
     """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
@@ -223,6 +248,10 @@ class RunConfig:
         c.choice("task", self.task)
         c.choice("angle_range", self.angle_range)
         c.whole("hidden", self.hidden, 1)
+        if self.hidden > MAX_HIDDEN:
+            c.fail("hidden", self.hidden, f"give at most {MAX_HIDDEN} ({HIDDEN_WHY})",
+                   "too large")
+        c.whole("saturation_patience", self.saturation_patience, 0)
         c.whole("max_generations", self.max_generations, 1)
         c.whole("seed", self.seed, 0)
         c.whole("step_every", self.step_every, 1)
@@ -252,6 +281,13 @@ class RunConfig:
         self.target = [float(v) for v in self.target]
         c.choice("optimizer", self.optimizer)
         c.choice("schedule", self.schedule)
+        if self.emulate and self.robot != "pi":
+            raise _SettingError("emulate", f"--emulate is for --robot pi (the Pi's devices "
+                                f"emulated), not --robot {self.robot}: drop --emulate, or "
+                                "give --robot pi")
+        if self.robot_config is not None and self.robot != "pi":
+            raise _SettingError("robot_config", f"--robot-config is for --robot pi, not "
+                                f"--robot {self.robot}: drop it, or give --robot pi")
         return self
 
     def to_dict(self) -> dict[str, Any]:
@@ -272,6 +308,7 @@ class RunConfig:
         task = d.get("task", "target")
         for k, v in TASK_DEFAULTS.get(task, {}).items():
             d.setdefault(k, v)
+        d.setdefault("saturation_patience", 20)
         try:
             return cls(**d).validate(flags)
         except _SettingError as exc:
@@ -376,7 +413,8 @@ class _Checker:
         return f"{key_of(name)} = {json.dumps(ex)}"
 
     def fail(self, name: str, v: Any, fix: str, word: str = "invalid") -> None:
-        raise _SettingError(name, f"{self._shown(name)} {v!r} is {word}: {fix}, e.g. "
+        shown = ("true" if v else "false") if isinstance(v, bool) else repr(v)  # as TOML
+        raise _SettingError(name, f"{self._shown(name)} {shown} is {word}: {fix}, e.g. "
                             f"{self._example(name)}")
 
     def number(self, name: str, v: Any) -> None:
@@ -434,4 +472,7 @@ def load_json_config(path: str | Path) -> RunConfig:
                        "the run cannot be resumed") from None
     if not isinstance(d, dict) or "config" not in d:
         raise BadInput(f"{str(p)!r} is not an onearm run config")
-    return RunConfig.from_dict(d["config"], source=str(p))
+    saved = dict(d["config"]) if isinstance(d["config"], dict) else d["config"]
+    if isinstance(saved, dict):
+        saved.setdefault("saturation_patience", 0)  # saved before runs stopped saturated
+    return RunConfig.from_dict(saved, source=str(p))

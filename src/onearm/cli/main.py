@@ -7,20 +7,24 @@ Exit codes: 0 trained / done, 1 unexpected error, 2 bad input, 3 not converged,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import importlib
+import math
+import os
+import signal
 import sys
 import time
 from pathlib import Path
 
 from onearm import __version__
-from onearm.cli.progress import ProgressLine, bar
 from onearm.cli import logs
 from onearm.cli.options import add_setting_flags, given_settings
+from onearm.cli.progress import ProgressLine, bar
 from onearm.cli.serve import serve_in_thread
-from onearm.config import RunConfig, field_names, load_toml
+from onearm.config import RunConfig, field_names, hidden_warning, load_json_config, load_toml
 from onearm.errors import BadInput, HardwareError, OnearmError
-from onearm.learner.loop import train
+from onearm.learner.loop import EXTENDABLE, train
 from onearm.learner.runlog import mark_stopped
 from onearm.reports.run_report import report
 from onearm.stopping import sigterm_raises
@@ -30,7 +34,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports bad input in one line with exit code 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        raise BadInput(f"{self.prog}: {message} (see {self.prog} --help)")
+        raise BadInput(f"{message} (see {self.prog} --help)")
 
 
 def _add_train(sub) -> None:
@@ -90,42 +94,85 @@ def _config_from_args(args) -> RunConfig:
 
 
 def _default_out(config) -> Path:
+    """A new, empty ``runs/<task>-<robot>-seed<seed>-<time>-<pid>`` folder, made with one
+    ``mkdir`` (atomic: two runs started in the same second never share a folder)."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = Path("runs") / f"{config.task}-{config.robot}-seed{config.seed}-{stamp}"
-    out, k = base, 1
-    while out.exists():
-        k += 1
-        out = base.with_name(f"{base.name}-{k}")
-    return out
+    base = Path("runs") / f"{config.task}-{config.robot}-seed{config.seed}-{stamp}-{os.getpid()}"
+    Path("runs").mkdir(exist_ok=True)
+    for k in range(1, 1000):
+        out = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            out.mkdir()
+            return out
+        except FileExistsError:
+            continue
+    raise BadInput(f"no free run folder named {str(base)!r}-N: give one with --out")
+
+
+def progress_line(g: int, g_max: int, err) -> str:
+    """``generation g/g_max largest |error| E``: the largest of the errors that have a
+    value (``--distance max`` has no required distance, so no distance error)."""
+    known = [abs(float(e)) for e in err if math.isfinite(float(e))]
+    worst = f"{max(known):8.3f}" if known else "     n/a"
+    return f"generation {g}/{g_max} largest |error| {worst}"
+
+
+#: Said when a run of the real Pi resumes (README, "Records, resume, reports").
+PI_RESUME = ("the real robot's world (where it stands, its battery, its servos) is not "
+             "saved with the run: it goes on from its last recorded generation, not exactly "
+             "as an uninterrupted run would")
 
 
 def _train_progress(line: ProgressLine):
     """The loop's progress callback: a bar of generations and the largest error."""
 
     def progress(g: int, g_max: int, err, converged: bool) -> None:
-        worst = max(abs(float(e)) for e in err) if len(err) else float("nan")
-        line.show(f"{bar(g, g_max)} generation {g}/{g_max} largest |error| {worst:8.3f}",
-                  force=converged)
+        line.show(f"{bar(g, g_max)} " + progress_line(g, g_max, err), force=converged)
 
     return progress
 
 
 def _cmd_train(args) -> int:
 
+    extend = None
     if args.resume:
-        if args.config or given_settings(args, SETTINGS) or args.out:
+        flags = given_settings(args, SETTINGS)
+        extend = {n: v for n, v in flags.items() if n in EXTENDABLE}
+        if args.config or args.out or set(flags) - set(EXTENDABLE):
             raise BadInput("--resume continues a run with its saved config: give no other "
-                           "settings with it")
-        run_dir, config, resume = Path(args.resume), None, True
+                           "settings with it than --max-generations or --tolerance")
+        run_dir, config, resume, made, runs_made = Path(args.resume), None, True, False, False
+        if (run_dir / "config.json").is_file() and not (run_dir / "result.json").exists() \
+                or extend:
+            saved = load_json_config(run_dir / "config.json")
+            if saved.robot == "pi" and not saved.emulate:
+                print(f"onearm: note: {PI_RESUME}", file=sys.stderr)
     else:
+        if args.out is not None and not args.out.strip():
+            raise BadInput("--out '' is empty: give a directory, e.g. --out runs/mine, or "
+                           "leave --out out for a new runs/<name>")
         config = _config_from_args(args)
+        warning = hidden_warning(config)
+        if warning:
+            print(f"onearm: {warning}", file=sys.stderr)
+        made = args.out is None
+        runs_made = made and not Path("runs").exists()
         run_dir, resume = Path(args.out) if args.out else _default_out(config), False
     line = ProgressLine(sys.stderr.isatty() and not args.quiet)
     server = None
     if args.serve:
         server = serve_in_thread(args.serve, run_dir)
     try:
-        result = train(config, run_dir, resume=resume, progress=_train_progress(line))
+        try:
+            result = train(config, run_dir, resume=resume, progress=_train_progress(line),
+                           extend=extend)
+        except BaseException:
+            if not resume and made and run_dir.is_dir() and not any(run_dir.iterdir()):
+                run_dir.rmdir()  # the folder this command made, left empty by a refusal
+                if runs_made:
+                    with contextlib.suppress(OSError):
+                        run_dir.parent.rmdir()  # runs/ too, if this made it and it is empty
+            raise
     except KeyboardInterrupt:
         line.end()
         mark_stopped(run_dir, "stopped", "stopped by Ctrl-C, SIGTERM or the live page")
@@ -156,8 +203,17 @@ def _print_result(result) -> int:
         return 0
     gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
     print(f"not converged after {gens}: {cols}; error {errs}")
-    print(f"all records kept in {result.run_dir}; try a larger --max-generations or --lr, "
-          "or a larger --tolerance")
+    d = result.run_dir
+    if result.reason == "saturated":
+        c = load_json_config(d / "config.json")
+        print(f"the network saturated: an output has been pinned at 0 or 1 (a servo limit) for "
+              f"{c.saturation_patience} generations, where its gradient vanishes and gradient "
+              f"descent cannot move it; give a smaller --lr (this run: {c.lr:g}) or --hidden "
+              f"(this run: {c.hidden}); records in {d}")
+        return 3
+    print(f"all records and the last network ({d / 'network.json'}, marked not converged) "
+          f"kept in {d}; go on with onearm train --resume {d} --max-generations "
+          f"{2 * result.generations}, or accept more error with --resume {d} --tolerance T")
     return 3
 
 
@@ -176,7 +232,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
     try:
-        args = parser().parse_args(argv)
+        args, extra = parser().parse_known_args(argv)
+        if extra:
+            raise BadInput(f"unrecognized arguments: {' '.join(extra)} (see onearm "
+                           f"{args.command} --help)")
         logs.configure(args.log_level)
         with sigterm_raises():
             return COMMANDS[args.command](args)
@@ -191,6 +250,25 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"onearm: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # the reader of the output left (| head): stop quietly, as
+        if debug:            # a command killed by SIGPIPE would
+            raise
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
+    except OSError as exc:  # a path the system refuses: bad input, named with the fix
+        if debug:
+            raise
+        print(f"onearm: error: {os_error_message(exc)}", file=sys.stderr)
+        return BadInput.exit_code
+
+
+def os_error_message(exc: OSError) -> str:
+    """One line for an OS error on a path: the path, what the system said, the fix."""
+    where = f"{str(exc.filename)!r}: " if exc.filename is not None else ""
+    what = exc.strerror or exc.__class__.__name__
+    return (f"{where}{what.lower()}: give a path in a folder you can write to (or read, for "
+            "an input file)")
 
 
 def entry() -> None:

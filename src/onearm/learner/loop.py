@@ -12,6 +12,7 @@ same seed, ends exactly as an uninterrupted run would.
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import math
 import time
@@ -33,7 +34,7 @@ from onearm.learner.explore import (
 )
 from onearm.learner.network import Network, load_network
 from onearm.learner.optim import make_optimizer
-from onearm.learner.runlog import RunLog, atomic_write, columns_of
+from onearm.learner.runlog import RunLog, atomic_write, columns_of, snapshot_every
 from onearm.robots.base import Outcome, Robot
 from onearm.tasks.base import Task
 
@@ -58,11 +59,15 @@ class Result:
     angles_deg: list[float]
     run_dir: Path
     network: Network | None = field(default=None, repr=False)
+    reason: str = ""
+    """Why it ended: ``converged``, ``max_generations`` or ``saturated`` (see
+    ``RunConfig.saturation_patience``)."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "generations": self.generations, "trials": self.trials,
+        return {"status": self.status, "converged": self.status == "converged",
+                "reason": self.reason, "generations": self.generations, "trials": self.trials,
                 "error": self.error, "angles_deg": self.angles_deg,
-                "onearm_version": __version__}
+                "network": "network.json", "onearm_version": __version__}
 
 
 def columns_for(task: Task) -> list[str]:
@@ -81,30 +86,38 @@ def build(config: RunConfig) -> tuple[AngleMap, Robot, Task]:
         raise
 
 
-def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
-          progress: Progress | None = None, parts: tuple[AngleMap, Robot, Task] | None = None
-          ) -> Result:
+def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False,
+          progress: Progress | None = None, parts: tuple[AngleMap, Robot, Task] | None = None,
+          extend: dict[str, Any] | None = None) -> Result:
     """Run (or resume) the generation loop, writing every generation to ``run_dir``.
 
     ``parts`` injects an (angle map, robot, task) triple; by default they are built from
     the config, and the robot is closed (at rest, released) however the loop ends.
+    ``extend`` (with ``resume``) changes the saved run's ``max_generations`` and/or
+    ``tolerance``: the run, ended or not, goes on exactly as if it had been started with
+    them (see :func:`_kept`).
     """
     run_dir = Path(run_dir)
     init: Network | None = None
+    init_text = None
     if resume:
-        log, info = RunLog.resume(run_dir)
+        log, info = RunLog.resume(run_dir, reopen=bool(extend))
         config = info.config
+        if extend:
+            config = _extended(config, extend, log)
         if log is None:  # already ended
             r = info.result
             return Result(r["status"], r["generations"], r["trials"], r["error"],
-                          r["angles_deg"], run_dir)
+                          r["angles_deg"], run_dir, reason=r.get("reason", ""))
         last = info.last
         logger.info("resuming %s after generation %d of at most %d", run_dir, info.completed,
                     config.max_generations)
-        if last is not None and (last.get("converged")
-                                 or info.completed >= config.max_generations):
+        if not extend and last is not None and (last.get("converged")
+                                                or info.completed >= config.max_generations
+                                                or _saturated(config, last["after"])):
             with log:  # killed after its last generation, before the end was written
-                return _finish(log, last, bool(last.get("converged")))
+                return _finish(log, last, bool(last.get("converged")),
+                               "saturated" if _saturated(config, last["after"]) else None)
         state, start = info.state, info.completed + 1
     else:
         config.validate()
@@ -112,21 +125,170 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
         init_source = config.init_network
         if config.init_network:
             init = load_network(config.init_network)
+            init_text = Path(config.init_network).read_text(encoding="utf-8")
             config = dataclasses.replace(config, init_network=INIT_NETWORK)
     owned = parts is None
-    amap, robot, task = build(config) if owned else parts
+    try:
+        amap, robot, task = build(config) if owned else parts
+    except BaseException:
+        if log is not None:
+            log.close()
+        raise
     try:
         if log is None:
             if init is not None:
                 _check_sizes(init, config, robot, init_source)
             log = RunLog.create(run_dir, config, columns_for(task))
             if init is not None:
-                atomic_write(log.folder / INIT_NETWORK, init.to_json())
+                atomic_write(log.folder / INIT_NETWORK, init_text)
         with log:
-            return _loop(config, amap, robot, task, log, state, start, progress)
+            if not resume:
+                try:
+                    return _loop(config, amap, robot, task, log, state, start, progress)
+                except Unreachable:
+                    log.discard()  # no generation was made: leave nothing behind
+                    raise
+            if extend:
+                n, ended = _kept(config, task, info)
+                if n < info.completed - 1 or config.max_generations < info.completed:
+                    raise BadInput(f"with {_changes(extend)} the run would have ended at "
+                                   f"generation {n if ended is not None else n + 1} of its "
+                                   f"{info.completed}: resume does not drop recorded "
+                                   "generations; start a new run with these settings")
+                info = log.restart(config, info.records[:n])
+                if ended is not None:
+                    return _finish(log, info.last, ended,
+                                   "saturated" if _saturated(config, info.last["after"]) else None)
+                state, start = info.state, info.completed + 1
+            records = info.records if replays(config) and state is not None else None
+            return _loop(config, amap, robot, task, log, state, start, progress, records)
     finally:
         if owned:
             robot.close()
+
+
+class Unreachable(BadInput):
+    """The goal is beyond what the robot's exploration strokes measured it can do."""
+
+
+#: How much better than its best exploration stroke a run may hope to end: a goal beyond
+#: REACH_FACTOR times the best measured motion (plus the tolerance) is refused (learning
+#: has ended at 1.7 times the best of 18 exploration strokes: seed 3 of the crawl tests).
+REACH_FACTOR = 4.0
+#: Exploration strokes needed to refuse a goal in a direction none of them moved.
+MIN_SEEN = 8
+
+
+def _check_goal(config: RunConfig, outcomes: list[Outcome]) -> None:
+    """Refuse a crawl distance or a turn beyond what the exploration strokes measured,
+    before any generation is made (raises :class:`Unreachable`)."""
+    if config.task == "crawl" and config.required_dx_cm is not None:
+        want, name, unit, flag = config.required_dx_cm, "moved", "cm", "--distance"
+        seen = [o.dx_cm for o in outcomes]
+    elif config.task == "turn":
+        want, name, unit, flag = config.turn_deg, "turned", "deg", "--turn"
+        seen = [o.dheading_deg for o in outcomes]
+    else:
+        return
+    seen = [float(v) for v in seen if math.isfinite(v)]
+    if not seen or abs(want) <= config.tolerance:
+        return
+    best = max(seen) if want > 0 else min(seen)
+    if best * want > 0 and abs(want) - config.tolerance <= REACH_FACTOR * abs(best):
+        return
+    if best * want <= 0 and len(seen) < MIN_SEEN:
+        return  # too few strokes to tell
+    way = {"--distance": ("forward", "backward"),
+           "--turn": ("counter-clockwise (+)", "clockwise (-)")}[flag][0 if want > 0 else 1]
+    reached = max(0.0, best * math.copysign(1.0, want))  # how far it went the wanted way
+    limit = REACH_FACTOR * reached
+    if limit > config.tolerance:
+        hint = f"give a {flag} between 0 and {math.copysign(limit, want):.1f}"
+    else:
+        hint = f"it does not go {way}: give a {flag} of the other sign"
+    if flag == "--distance":
+        hint += ", or --distance max for the most it can do"
+    raise Unreachable(f"{flag} {want:g} {unit} per stroke is beyond this robot: its "
+                      f"{len(outcomes)} exploration strokes {name} at most {reached:.1f} {unit} "
+                      f"{way}: {hint}")
+
+
+#: Settings ``--resume`` may change: they decide only when the run ends.
+EXTENDABLE = ("max_generations", "tolerance")
+
+
+def _extended(config: RunConfig, extend: dict[str, Any], log: RunLog | None) -> RunConfig:
+    unknown = sorted(set(extend) - set(EXTENDABLE))
+    try:
+        if unknown:
+            raise BadInput(f"--resume cannot change {unknown[0]}: only --max-generations and "
+                           "--tolerance (when the run ends) may change; start a new run")
+        if "tolerance" in extend and config.task == "crawl" and config.required_dx_cm is None:
+            raise BadInput("--tolerance cannot change on resume of a --distance max run (it "
+                           "decides each generation's patience): start a new run")
+        return dataclasses.replace(config, **extend).validate()
+    except BaseException:
+        if log is not None:
+            log.close()
+        raise
+
+
+def _changes(extend: dict[str, Any]) -> str:
+    return " and ".join(f"--{k.replace('_', '-')} {v:g}" for k, v in extend.items())
+
+
+def _kept(config: RunConfig, task: Task, info) -> tuple[int, bool | None]:
+    """How many recorded generations a run started with ``config`` would have made the
+    same way, and how it ends there: (n, True/False) if it ends at generation n
+    (converged or at max_generations), (n, None) if it goes on at generation n + 1.
+
+    The records hold, for each generation, the error and the learner's state after it;
+    with the same tolerance the recorded ``converged`` flags decide; with another one the
+    task judges each recorded error again, and the first generation whose verdict changes
+    is made again from the state before it (its update, and on physical robots its
+    gradient probes, depended on the old verdict)."""
+    records = info.records
+    same = config.tolerance == info.config.tolerance
+    for k, rec in enumerate(records[:config.max_generations], start=1):
+        recorded = bool(rec.get("converged"))
+        verdict = recorded if same else task.converged(
+            np.array([np.nan if e is None else e for e in rec["error"]], dtype=float))
+        if verdict != recorded:
+            return k - 1, None
+        if verdict:
+            return k, True
+        if _saturated(config, rec["after"]):
+            return k, False
+    n = min(len(records), config.max_generations)
+    return n, (False if n == config.max_generations else None)
+
+
+#: An output is pinned when its sigmoid's slope y (1 - y) is below this.
+PINNED_SLOPE = 1e-4
+
+
+def _saturated(config: RunConfig, after: dict[str, Any]) -> bool:
+    return bool(config.saturation_patience) and after.get("pinned", 0) >= config.saturation_patience
+
+
+def replays(config: RunConfig) -> bool:
+    """Whether a resumed run rebuilds its robot's world by making its recorded strokes
+    again: the emulated Pi, whose devices (fake clock, PWM, MPU6050 FIFO and noise, the
+    MuJoCo world behind them) have no saved state but are deterministic."""
+    return config.robot == "pi" and config.emulate
+
+
+def _replay(robot: Robot, records: list[dict[str, Any]], trials: int) -> None:
+    """Make every recorded stroke again, in order, with the command it was given: a fresh
+    emulated world then is where the interrupted one was after its last recorded
+    generation."""
+    commands = [s["command_deg"] for r in records for s in r.get("strokes", [])
+                if "command_deg" in s]
+    if len(commands) != trials:
+        raise BadInput(f"the records hold {len(commands)} of the run's {trials} strokes, so "
+                       "the emulated world cannot be made again: start a new run")
+    for c in commands:
+        robot.perform(np.asarray(c, dtype=float))
 
 
 def _check_sizes(net: Network, config: RunConfig, robot: Robot, source: str) -> None:
@@ -137,7 +299,8 @@ def _check_sizes(net: Network, config: RunConfig, robot: Robot, source: str) -> 
 
 
 def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunLog,
-          state: dict[str, Any] | None, start: int, progress: Progress | None) -> Result:
+          state: dict[str, Any] | None, start: int, progress: Progress | None,
+          replay: list[dict[str, Any]] | None = None) -> Result:
     rng = np.random.default_rng(config.seed)
     net = Network.random(config.hidden, rng, n_in=1, n_out=robot.n_servos)
     x = config.input_value if config.input_value is not None else float(rng.uniform(0.0, 1.0))
@@ -148,7 +311,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                          config.step_every, momentum=config.momentum,
                          max_step=config.max_step)
     trust = TrustRegion(config.trust_margin) if config.trust_region else None
-    trials = 0
+    trials, pinned = 0, 0
+    every = snapshot_every(net.n_params)
     if state is not None:
         net.set_params(np.asarray(state["params"], dtype=float))
         opt.set_state(state["optimizer"])
@@ -156,16 +320,20 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         robot.set_state(state["robot"])
         task.set_state(state["task"])
         trials, x = state["trials"], state["input"]
+        pinned = state.get("pinned", 0)
         if trust is not None:
             trust.set_state(state["trust"])
 
-    strokes: list[tuple[str, Outcome]] = []
+    if replay is not None:
+        _replay(robot, replay, trials)
+    strokes: list[tuple[str, Outcome, np.ndarray]] = []
 
     def perform(y: np.ndarray, kind: str) -> Outcome:
         nonlocal trials
         trials += 1
-        outcome = robot.perform(amap.denormalize(y))
-        strokes.append((kind, outcome))
+        command = amap.denormalize(y)
+        outcome = robot.perform(command)
+        strokes.append((kind, outcome, command))
         return outcome
 
     t0 = time.perf_counter()
@@ -175,6 +343,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
         best, _ = explore()
+        _check_goal(config, [o for kind, o, _ in strokes if kind == "explore"])
         if best is not None:
             fit_outputs(net, x, best)
     for g in range(start, config.max_generations + 1):
@@ -187,6 +356,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         err = task.error(outcome)
         loss = task.loss(err)
         converged = task.converged(err)
+        if config.saturation_patience:  # consecutive generations with an output pinned
+            pinned = pinned + 1 if not converged and np.min(y * (1 - y)) < PINNED_SLOPE else 0
         lr = opt.schedule.lr(g)
         if not converged and trust is not None and config.explore_strokes and trust.stalled(g):
             # stuck on a local optimum: explore again, start over from a better stroke
@@ -212,29 +383,37 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                "time_s": time.perf_counter() - t0, **task.row(outcome)}
         record = {"generation": g, "network": used, "converged": converged,
                   "error": _json_floats(err), "angles_deg": _json_floats(angles),
-                  "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
-                               "trace": o.trace} for k, o in strokes if o.trace is not None],
+                  "strokes": [{"kind": k, "command_deg": [float(a) for a in c],
+                               "angles_deg": [float(a) for a in o.angles_deg],
+                               "trace": o.trace} for k, o, c in strokes if o.trace is not None],
                   "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
                             "task": task.get_state(), "trials": trials, "input": x,
                             "trust": None if trust is None else trust.get_state()}}
-        log.append(row, record)
+        if config.saturation_patience:
+            record["after"]["pinned"] = pinned
+        log.append(row, record, full=g == 1 or g % every == 0, keep_state=every > 1)
         if progress is not None:
             progress(g, config.max_generations, err, converged)
         if converged:
             return _finish(log, record, True)
+        if _saturated(config, record["after"]):
+            return _finish(log, record, False, "saturated")
     return _finish(log, record, False)
 
 
-def _finish(log: RunLog, record: dict[str, Any], converged: bool) -> Result:
-    """End the run from its last generation's record: the trained network (if it
-    converged) and result.json."""
+def _finish(log: RunLog, record: dict[str, Any], converged: bool,
+            reason: str | None = None) -> Result:
+    """End the run from its last generation's record: network.json (the network that made
+    that generation, marked converged or not) and result.json. ``reason`` defaults to
+    ``converged`` or ``max_generations``."""
     net = Network.from_dict(record["network"])
-    if converged:
-        log.save_trained(net.to_json())
+    log.save_trained(json.dumps({**net.to_dict(), "converged": converged,
+                                 "generation": record["generation"]}, indent=1) + "\n")
     result = Result("converged" if converged else "not_converged", record["generation"],
                     record["after"]["trials"], record["error"], record["angles_deg"],
-                    log.folder, net)
+                    log.folder, net,
+                    reason or ("converged" if converged else "max_generations"))
     log.write_result(result.to_dict())
     return result
 

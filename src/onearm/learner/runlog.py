@@ -9,17 +9,23 @@ Layout of a run directory::
                       started or resumed the run), <task columns>
     networks.jsonl    one JSON line per generation: the network that produced it and the
                       learner's state after its update (network, optimizer, generator,
-                      robot, task) -- the source of truth for --resume
-    network.json      the trained network (only when the run converged)
-    result.json       how the run ended (converged / not_converged); absent while a run
-                      is going or was interrupted (resumable)
+                      robot, task) -- the source of truth for --resume. For networks of
+                      more than COMPACT_PARAMS (200) parameters (H >= 50), only every
+                      SNAPSHOT_EVERY-th (100th) line and the first are whole; the others
+                      leave out the networks and the state (see ``compact``)
+    state.json        (those large networks only) the last generation's whole record,
+                      rewritten atomically each generation: what --resume needs
+    network.json      the network of the last generation, written when the run ends;
+                      its "converged" field says whether it met the tolerance
+    result.json       how the run ended (converged / not_converged, and "converged");
+                      absent while a run is going or was interrupted (resumable)
     stop.json         why the run stopped before its end (stopped by Ctrl-C / SIGTERM /
                       the live page, or a hardware fault), written by the CLI; removed
                       when the run is resumed
     .lock             held (flock) by the process writing the run; holds its pid
 
-A generation is *complete* when its networks.jsonl line is; its CSV row is written and
-fsynced just before. Whatever instant a run is killed at, the records hold every completed
+A generation is *complete* when its networks.jsonl line is (with state.json: when
+state.json is); its CSV row is written and fsynced just before. Whatever instant a run is killed at, the records hold every completed
 generation, and :meth:`RunLog.resume` drops at most the one half-written generation.
 """
 
@@ -48,6 +54,12 @@ TRAINED = "network.json"
 RESULT = "result.json"
 STOP = "stop.json"
 LOCK = ".lock"
+STATE = "state.json"
+
+#: Networks with more parameters than this have compact networks.jsonl lines, a whole
+#: record every SNAPSHOT_EVERY generations, and the last generation's in state.json.
+COMPACT_PARAMS = 200
+SNAPSHOT_EVERY = 100
 
 
 @contextlib.contextmanager
@@ -139,6 +151,8 @@ class Resumed:
     """result.json, if the run had already ended."""
     last: dict[str, Any] | None = None
     """The last completed generation's networks.jsonl record."""
+    records: list[dict[str, Any]] | None = None
+    """Every completed generation's networks.jsonl record (None for an ended run)."""
 
 
 def _lock(folder: Path):
@@ -228,19 +242,35 @@ class RunLog:
                                    f"use --resume {folder} to continue it, or give a new --out")
                 raise BadInput(f"output directory {str(folder)!r} is not empty: give a new "
                                "--out, or an empty directory")
-        folder.mkdir(parents=True, exist_ok=True)
-        log = cls(folder, columns, _lock(folder))
-        log._write_csv_line(columns)
-        # config.json last: a directory that has it has the rest (a kill before it leaves
-        # a directory without a run, which --out reports as not empty)
-        atomic_write(folder / CONFIG, json.dumps(
-            {"onearm_version": __version__, "columns": columns, "config": config.to_dict()},
-            indent=2) + "\n")
+        made = next((p for p in [*reversed(folder.parents), folder] if not p.exists()), None)
+        log = None
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            log = cls(folder, columns, _lock(folder))
+            log._made = made
+            log._write_csv_line(columns)
+            # config.json last: a directory that has it has the rest (a kill before it
+            # leaves a directory without a run, which --out reports as not empty)
+            atomic_write(folder / CONFIG, json.dumps(
+                {"onearm_version": __version__, "columns": columns, "config": config.to_dict()},
+                indent=2) + "\n")
+        except OSError as exc:
+            if log is not None:  # we hold the lock: the files in the folder are ours
+                for name in (CSV, NETS, LOCK):
+                    with contextlib.suppress(OSError):
+                        (folder / name).unlink()
+                log.close()
+            _remove_made(folder, made)  # only what this call made, and only if empty
+            raise BadInput(f"--out {str(folder)!r} cannot be made or written "
+                           f"({(exc.strerror or type(exc).__name__).lower()}): give a folder "
+                           "you can write to, e.g. --out runs/mine") from None
         return log
 
     @classmethod
-    def resume(cls, folder: str | Path) -> tuple["RunLog | None", Resumed]:
-        """Reopen a run. Returns (None, info) if it had already ended."""
+    def resume(cls, folder: str | Path, reopen: bool = False
+               ) -> tuple["RunLog | None", Resumed]:
+        """Reopen a run. Returns (None, info) if it had already ended, unless ``reopen``
+        (an ended run to extend: see :meth:`restart`)."""
 
         folder = Path(folder)
         if not folder.is_dir():
@@ -256,7 +286,7 @@ class RunLog:
                 except (OSError, json.JSONDecodeError):
                     raise BadInput(f"{str(folder / RESULT)!r} is corrupt: delete it to "
                                    "resume the run") from None
-                if result.get("status") in ("converged", "not_converged"):
+                if result.get("status") in ("converged", "not_converged") and not reopen:
                     lock.close()
                     states = _complete_lines(folder / NETS)
                     return None, Resumed(config, len(states), None, result)
@@ -264,6 +294,7 @@ class RunLog:
             if states and states[-1]["generation"] != len(states):
                 raise BadInput(f"{str(folder / NETS)!r} is out of order: the run's records "
                                "were edited; start a new run")
+            states = _with_state(folder, states)
             _repair(folder, columns, states)
             (folder / STOP).unlink(missing_ok=True)  # going again
             log = cls(folder, columns, lock)
@@ -271,21 +302,59 @@ class RunLog:
             lock.close()
             raise
         last = states[-1] if states else None
-        return log, Resumed(config, len(states), last and last["after"], result, last)
+        return log, Resumed(config, len(states), last and last["after"], result, last, states)
+
+    def restart(self, config: RunConfig, records: list[dict[str, Any]]) -> Resumed:
+        """Go on with a (possibly ended) run under ``config`` (a larger max_generations,
+        another tolerance), from the first ``len(records)`` generations of its records.
+
+        Each step leaves a resumable run if the process is killed between two: result.json
+        and network.json go first (the run is then merely interrupted), the records are
+        cut back next (state.json, if kept, just before; they replay exactly under the old
+        config), config.json last."""
+        if records and not is_full(records[-1]):
+            raise BadInput(f"generation {len(records)} of {str(self.folder)!r} has no saved "
+                           f"learner state (networks of more than {COMPACT_PARAMS} parameters "
+                           f"keep it every {SNAPSHOT_EVERY} generations), so the run cannot go "
+                           "on from there: start a new run with these settings")
+        for name in (RESULT, TRAINED):
+            (self.folder / name).unlink(missing_ok=True)
+        if (self.folder / STATE).exists():  # first: the records after it are not complete
+            if records:
+                atomic_write(self.folder / STATE, json.dumps(records[-1], separators=(",", ":")))
+            else:
+                (self.folder / STATE).unlink()
+        self._csv.close()
+        self._nets.close()
+        _repair(self.folder, self.columns, records)
+        self._csv = open(self.folder / CSV, "a", encoding="utf-8", newline="")
+        self._nets = open(self.folder / NETS, "a", encoding="utf-8")
+        meta = json.loads((self.folder / CONFIG).read_text())
+        meta["config"] = config.to_dict()
+        atomic_write(self.folder / CONFIG, json.dumps(meta, indent=2) + "\n")
+        last = records[-1] if records else None
+        return Resumed(config, len(records), last and last["after"], None, last, records)
 
     # -- writing ----------------------------------------------------------------------
-    def append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
-        """Write one generation: its CSV row, then its networks.jsonl line; each reaches
-        the disk (flush + fsync) before this returns. Ctrl-C and SIGTERM are held off
-        while the two are written, so a stop never leaves a generation half-recorded."""
+    def append(self, row: dict[str, Any], record: dict[str, Any], full: bool = True,
+               keep_state: bool = False) -> None:
+        """Write one generation: its CSV row, then its networks.jsonl line (the whole
+        record if ``full``, else without the networks: see :func:`compact`), then with
+        ``keep_state`` the whole record into state.json; each reaches the disk (flush +
+        fsync) before this returns. Ctrl-C and SIGTERM are held off while they are
+        written, so a stop never leaves a generation half-recorded."""
         with signals_deferred():
-            self._append(row, record)
+            self._append(row, record, full, keep_state)
 
-    def _append(self, row: dict[str, Any], record: dict[str, Any]) -> None:
+    def _append(self, row: dict[str, Any], record: dict[str, Any], full: bool = True,
+                keep_state: bool = False) -> None:
         self._write_csv_line([fmt(row.get(c, "")) for c in self.columns])
-        self._nets.write(json.dumps(record, separators=(",", ":")) + "\n")
+        line = record if full else compact(record)
+        self._nets.write(json.dumps(line, separators=(",", ":")) + "\n")
         self._nets.flush()
         os.fsync(self._nets.fileno())
+        if keep_state:
+            atomic_write(self.folder / STATE, json.dumps(record, separators=(",", ":")))
 
     def _write_csv_line(self, cells: list[str]) -> None:
         append_csv_row(self._csv, cells)
@@ -297,6 +366,15 @@ class RunLog:
     def write_result(self, result: dict[str, Any]) -> None:
         atomic_write(self.folder / RESULT, json.dumps(result, indent=2) + "\n")
 
+    def discard(self) -> None:
+        """Remove a new run that made no generation: its files, and the folders
+        :meth:`create` made for it (a folder that was there stays, empty)."""
+        self.close()
+        for name in (CSV, NETS, CONFIG, STATE, LOCK):
+            with contextlib.suppress(OSError):
+                (self.folder / name).unlink()
+        _remove_made(self.folder, getattr(self, "_made", None))
+
     def close(self) -> None:
         for f in (self._csv, self._nets, self._lock):
             if not f.closed:
@@ -307,6 +385,64 @@ class RunLog:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _remove_made(folder: Path, made: Path | None) -> None:
+    """Remove ``folder`` and its parents up to ``made`` (the first one that did not
+    exist before), each only if it is empty: what another process put there stays."""
+    if made is None:
+        return
+    for p in [folder, *folder.parents]:
+        try:
+            p.rmdir()
+        except OSError:
+            return
+        if p == made:
+            return
+
+
+def is_full(record: dict[str, Any]) -> bool:
+    """Whether a networks.jsonl record holds the networks and the learner's whole state."""
+    return "network" in record and "params" in record.get("after", {})
+
+
+def compact(record: dict[str, Any]) -> dict[str, Any]:
+    """A record without its networks: the one that made the generation and the learner's
+    state after it (its parameters, optimizer, generators, robot, task) are left out; the
+    counts (trials, input, pinned) and everything else stay."""
+    out = {k: v for k, v in record.items() if k != "network"}
+    out["after"] = {k: v for k, v in record["after"].items()
+                    if k in ("trials", "input", "pinned")}
+    return out
+
+
+def snapshot_every(n_params: int) -> int:
+    """Generations between two whole records in networks.jsonl: every one up to
+    :data:`COMPACT_PARAMS` network parameters, else every :data:`SNAPSHOT_EVERY` (the last
+    generation's whole record is then kept in state.json)."""
+    return 1 if n_params <= COMPACT_PARAMS else SNAPSHOT_EVERY
+
+
+def _with_state(folder: Path, states: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The completed generations of a run whose lines may be compact: with state.json,
+    those up to its generation (later lines were cut by a kill before it was written),
+    the last one whole."""
+    path = folder / STATE
+    if not path.exists():
+        if states and not is_full(states[-1]):
+            raise BadInput(f"{str(path)!r} is missing: the run's records were damaged; "
+                           "start a new run")
+        return states
+    try:
+        st = json.loads(path.read_text(encoding="utf-8"))
+        g = int(st["generation"])
+    except (OSError, ValueError, KeyError, TypeError):
+        raise BadInput(f"{str(path)!r} is corrupt: the run's records were damaged; start a "
+                       "new run") from None
+    if g > len(states) or not is_full(st):
+        raise BadInput(f"{str(path)!r} does not match {NETS}: the run's records were "
+                       "edited or damaged; start a new run")
+    return states[:g - 1] + [st] if g else []
 
 
 def _complete_lines(path: Path) -> list[dict[str, Any]]:

@@ -13,7 +13,8 @@ view (x-y: chassis outline turned by its yaw, the arm, the path so far), with th
   the stroke's poses faint and the commanded pose (end of the sweep) bold.
 
 The real robot's trace holds the servo angles only (no chassis pose): its frames draw the
-arm from the angles with the model's geometry, the chassis held at the origin.
+arm from the angles with the model's geometry, the chassis at the origin, pitched nose up
+about its rear axle where the arm would otherwise reach below the ground.
 """
 
 from __future__ import annotations

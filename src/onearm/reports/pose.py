@@ -99,9 +99,30 @@ def make_stroke(g: int, s: dict[str, Any], number: int, tr: dict[str, Any], geom
                       sh, el, tip, contact, servo, phase, True)
     sh, el, tip, z0 = arm_points(servo, geometry)
     chassis = np.tile([0.0, 0.0, z0], (n, 1))
+    pitch, chassis, sh, el, tip = lifted(chassis, sh, el, tip, z0)
     return Stroke(g, s.get("kind", "main"), number, list(s.get("angles_deg", [])), t, chassis,
-                  np.zeros(n), np.zeros(n), sh, el, tip, tip[:, 2] < CONTACT_Z_M, servo,
+                  np.zeros(n), pitch, sh, el, tip, tip[:, 2] < CONTACT_Z_M, servo,
                   phase, False)
+
+
+def lifted(chassis, sh, el, tip, z0: float):
+    """Where the arm drawn from the angles alone would put its tip below the ground, the
+    robot pitched nose up about its rear wheels' axle until the tip is on the ground (what
+    the real robot does: the arm lifts the front). Returns (pitch_deg, chassis, shoulder,
+    elbow, tip), all per sample."""
+    pivot = np.array([WHEEL[0][0], 0.0, z0])  # the axle, in the world (chassis at rest)
+    d = tip - pivot
+    r = np.hypot(d[:, 0], d[:, 2])
+    phi = np.arctan2(d[:, 2], d[:, 0])
+    theta = np.where(tip[:, 2] < 0.0, phi + np.arcsin(np.clip(z0 / r, -1.0, 1.0)), 0.0)
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+
+    def turn(p):  # about y through the pivot, as rot() turns chassis points by a pitch
+        q = p - pivot
+        return pivot + np.column_stack([c[:, 0] * q[:, 0] + s[:, 0] * q[:, 2], q[:, 1],
+                                        -s[:, 0] * q[:, 0] + c[:, 0] * q[:, 2]])
+
+    return np.degrees(theta), turn(chassis), turn(sh), turn(el), turn(tip)
 
 
 @lru_cache(maxsize=1)

@@ -16,7 +16,9 @@ def load_run(run_dir: str | Path) -> tuple[dict, list[dict[str, str]], dict | No
     """(config.json contents, generations.csv rows, result.json or None)."""
     run_dir = Path(run_dir)
     meta = load_meta(run_dir)
-    return meta, read_rows(run_dir), load_result(run_dir)
+    rows = read_rows(run_dir)
+    _check_rows(run_dir, rows)
+    return meta, rows, load_result(run_dir)
 
 
 def load_meta(run_dir: str | Path) -> dict:
@@ -29,7 +31,8 @@ def load_meta(run_dir: str | Path) -> dict:
     except FileNotFoundError:
         raise BadInput(f"{str(run_dir)!r} holds no config.json: not an onearm run") from None
     except (OSError, json.JSONDecodeError):
-        raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt") from None
+        raise BadInput(f"{str(run_dir / CONFIG)!r} is corrupt: restore it from a copy; "
+                       "without it the run cannot be read") from None
 
 
 def load_result(run_dir: str | Path) -> dict | None:
@@ -38,6 +41,30 @@ def load_result(run_dir: str | Path) -> dict | None:
         return json.loads((Path(run_dir) / RESULT).read_text())
     except (OSError, json.JSONDecodeError):
         return None
+
+
+def _check_rows(run_dir: Path, rows: list[dict[str, str]]) -> None:
+    """Every row numbered 1, 2, ... with a number (or nothing) in each column; else one
+    BadInput naming the file, the row and the column."""
+    path = str(run_dir / "generations.csv")
+    for k, r in enumerate(rows, start=1):
+        if None in r or any(v is None for v in r.values()):
+            raise BadInput(f"{path!r} row {k} has {'more' if None in r else 'fewer'} cells than "
+                           "columns: the records were edited or damaged; restore the file or "
+                           "start a new run")
+        for col, v in r.items():
+            ok = True
+            if v != "":
+                try:
+                    float(v)
+                except ValueError:
+                    ok = False
+            if col == "generation":
+                ok = v.isdigit() and int(v) == k
+            if not ok:
+                raise BadInput(f"{path!r} row {k}: {col} {v!r} is not a number"
+                               f"{' in order' if col == 'generation' else ''}: the records "
+                               "were edited or damaged; restore the file or start a new run")
 
 
 def floats(rows: list[dict[str, str]], col: str) -> list[float]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from onearm.errors import BadInput
 from onearm.learner.runlog import BASE_COLUMNS, atomic_write, error_columns
 from onearm.reports.figures import write_figures
 from onearm.reports.records import load_run
@@ -28,6 +29,15 @@ def table_columns(meta: dict) -> list[str]:
             + [c for c in _MOTION if c in cols and "dx_cm" in cols])
 
 
+def _title(col: str, meta: dict) -> str:
+    """A column's title; on robots with real servos (sim, pi) the servo angles are the
+    reached ones, which may differ from the network's command."""
+    robot = meta.get("config", {}).get("robot", "kinematic")
+    if robot != "kinematic" and col in ("servo1_deg", "servo2_deg"):
+        return f"Servo {col[5]} reached (°)"
+    return _TITLES.get(col, col)
+
+
 def _cell(v: str) -> str:
     if v == "":
         return ""
@@ -43,7 +53,7 @@ def table_cells(meta: dict, rows: list[dict[str, str]]) -> tuple[list[str], list
     """(header, rows of cells) of the generation table: the paper's rows (1-5, 10, 15,
     20, 30, 50, 75, 100) and the last one; shared by the text report and the live page."""
     cols = table_columns(meta)
-    head = ["Generation"] + [_TITLES.get(c, c) for c in cols[1:]]
+    head = ["Generation"] + [_title(c, meta) for c in cols[1:]]
     if not rows:
         return head, []
     last = int(rows[-1]["generation"])
@@ -85,7 +95,9 @@ def summary(meta: dict, rows: list[dict[str, str]], result: dict | None) -> str:
         gens = f"{n} generation{'s' if n != 1 else ''}"
         end = (f"trained in {gens} ({result['trials']} strokes)"
                if result["status"] == "converged"
-               else f"{result['status'].replace('_', ' ')} after {gens}")
+               else f"{result['status'].replace('_', ' ')} after {gens}"
+               + (": the network saturated (an output pinned at 0 or 1)"
+                  if result.get("reason") == "saturated" else ""))
     return head + "\n" + end + "\n"
 
 
@@ -95,12 +107,15 @@ def report(run_dir: str | Path, plots: bool = True) -> str:
     meta, rows, result = load_run(run_dir)
     text = summary(meta, rows, result) + "\n" + generation_table(meta, rows)
     if plots and rows:
-
         out = run_dir / "report"
-        out.mkdir(exist_ok=True)
-
-        atomic_write(out / "table.md", text)
-        paths = write_figures(meta, rows, out)
+        try:
+            out.mkdir(exist_ok=True)
+            atomic_write(out / "table.md", text)
+            paths = write_figures(meta, rows, out)
+        except OSError as exc:
+            raise BadInput(f"the report cannot be written into {str(out)!r} "
+                           f"({(exc.strerror or type(exc).__name__).lower()}): make it a folder "
+                           "you can write to, or give --no-plots") from None
         text += "\nfigures: " + ", ".join(str(p) for p in paths) + "\n"
     return text
 
