@@ -182,14 +182,18 @@ def create_app(root: str | Path, token: str, only: str | None = None) -> Starlet
             raise HTTPException(400, str(exc)) from None
         return folder
 
-    def run_of(request: Request) -> tuple[str, Path]:
-        name = request.query_params.get("run")
-        if name is None:
-            raise HTTPException(400, "give the run: ?run=NAME")
+    def named_run(name: Any, how: str) -> tuple[str, Path]:
+        """The run folder of ``name`` (a query or form value), or a 400/404 saying
+        ``how`` to give it."""
+        if not isinstance(name, str):
+            raise HTTPException(400, f"give the run: {how}")
         folder = name_of(name)
         if not is_run(folder):
             raise HTTPException(404, f"run {name!r}: no such run in the runs folder")
         return name, folder
+
+    def run_of(request: Request) -> tuple[str, Path]:
+        return named_run(request.query_params.get("run"), "?run=NAME")
 
     async def index(request: Request) -> Response:
         return Response((static / "index.html").read_bytes(), media_type="text/html",
@@ -272,13 +276,7 @@ def create_app(root: str | Path, token: str, only: str | None = None) -> Starlet
         return data
 
     def posted_run(data: dict[str, Any]) -> tuple[str, Path]:
-        name = data.get("run")
-        if not isinstance(name, str):
-            raise HTTPException(400, "give the run: run=NAME")
-        folder = name_of(name)
-        if not is_run(folder):
-            raise HTTPException(404, f"run {name!r}: no such run in the runs folder")
-        return name, folder
+        return named_run(data.get("run"), "run=NAME")
 
     async def stop(request: Request) -> Response:
         name, folder = posted_run(await form(request))
