@@ -48,9 +48,8 @@ def one_run(strokes: int, seed: int) -> dict[str, float]:
     pi_mod.estimate_stroke = timed(acc, "estimate", orig_est)
     clock.listeners = [timed(acc, "world", f) for f in clock.listeners]
     rng = np.random.default_rng(seed)
-    stroke_s, writes = 0.0, 0
+    stroke_s = 0.0
     t0 = bus.transfers
-    b0 = len(bus.writes)
     wall = time.perf_counter()
     try:
         for _ in range(strokes):

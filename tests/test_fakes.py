@@ -3,9 +3,11 @@
 import errno
 import math
 
+import numpy as np
 import pytest
 
 from onearm.hardware.fakes import (
+    DLPF_TABLE,
     EmulatedClock,
     FakeMPU6050Bus,
     FakePCA9685Bus,
@@ -144,3 +146,102 @@ def test_fake_pca9685_ignores_prescale_while_awake():
     bus.write_byte_data(0x40, 0xFE, 121)
     assert bus.regs[0xFE] == 0x1E
     assert bus.pulse_us(0) == 0.0  # full-off at power-on
+
+
+def _fifo_si(bus):
+    """Drain the fake's FIFO: accel (m/s^2) and gyro (rad/s) at +-16 g / +-2000 deg/s."""
+    raw = bytes(bus.fifo)
+    bus.fifo.clear()
+    w = np.frombuffer(raw, ">i2").reshape(-1, 6).astype(float)
+    return w[:, :3] / 2048 * G, np.deg2rad(w[:, 3:] / 16.4)
+
+
+def _stepped_bus(cfg, div=0, t_step=0.1, size=5.0):
+    def source(t):
+        on = t >= t_step - 1e-12
+        return (np.array([size if on else 0.0, 0.0, G]),
+                np.array([0.0, 0.0, size if on else 0.0]))
+
+    bus = FakeMPU6050Bus(source)
+    for reg, v in ((0x6B, 1), (0x1A, cfg), (0x19, div), (0x1B, 3 << 3), (0x1C, 3 << 3),
+                   (0x6A, 0x44), (0x23, 0x78)):
+        bus.write_byte_data(A, reg, v)
+    return bus
+
+
+@pytest.mark.parametrize("cfg", [1, 2, 3, 4, 5, 6])
+def test_a_step_through_the_dlpf_lags_by_the_datasheets_delay(cfg):
+    """DLPF_CFG 1..6 at 1 kHz: the area between a step and the samples is the datasheet's
+    delay (register map, CONFIG), accel and gyro each; the output settles on the step."""
+    bus = _stepped_bus(cfg)
+    got = []
+    for k in range(1, 151):  # 1.5 s in 10 ms drains (10 frames each: no overflow)
+        bus.advance_to(0.01 * k)
+        got.append(_fifo_si(bus))
+    a = np.concatenate([g[0] for g in got])[:, 0] / 5.0
+    w = np.concatenate([g[1] for g in got])[:, 2] / 5.0
+    t = np.arange(len(a)) / 1000.0
+    step = (t >= 0.1 - 1e-12).astype(float)
+    (_, a_ms), (_, w_ms, _) = DLPF_TABLE[cfg]
+    lsb = 0.4  # ms: the 16-bit rounding of the held value over 1.4 s adds up to this
+    assert np.sum(step - a) == pytest.approx(a_ms, abs=lsb)  # ms: 1 sample = 1 ms
+    assert np.sum(step - w) == pytest.approx(w_ms, abs=lsb)
+    assert a[t < 0.1] == pytest.approx(0.0, abs=1e-3)  # causal: nothing before the step
+    # settled (DLPF 6 rings longest: its 5 Hz / 19 ms pair needs a damping of about 0.2)
+    assert a[-50:] == pytest.approx(1.0, abs=5e-3) and w[-50:] == pytest.approx(1.0, abs=5e-3)
+
+
+@pytest.mark.parametrize("cfg", [1, 3, 6])
+def test_dlpf_bandwidth_is_the_datasheets(cfg):
+    """A sine at the datasheet's -3 dB bandwidth comes out at 1/sqrt(2) of its amplitude,
+    one at a tenth of it nearly whole (the filters are designed on exactly these)."""
+    (bw, _), _ = DLPF_TABLE[cfg]
+    for f, want in ((bw, 1 / math.sqrt(2)), (bw / 10, 1.0)):
+        bus = FakeMPU6050Bus(lambda t: (np.array([math.sin(2 * math.pi * f * t), 0, G]),
+                                        np.zeros(3)))
+        for reg, v in ((0x6B, 1), (0x1A, cfg), (0x1C, 3 << 3), (0x6A, 0x44), (0x23, 0x78)):
+            bus.write_byte_data(A, reg, v)
+        amp = []
+        for k in range(1, 201):
+            bus.advance_to(0.01 * k)
+            amp.append(_fifo_si(bus)[0][:, 0])
+        x = np.concatenate(amp)[1000:]  # after the first second (settled)
+        assert np.max(np.abs(x)) == pytest.approx(want, abs=0.03)
+
+
+def test_internal_rate_and_decimation_follow_config_and_smplrt_div():
+    """With the DLPF on the samples are every (1 + SMPLRT_DIV)-th value of the 1 kHz
+    filter output: at 200 Hz the FIFO holds every 5th of the 1 kHz record."""
+    fast, slow = _stepped_bus(3, div=0), _stepped_bus(3, div=4)
+    rec = {id(fast): [], id(slow): []}
+    for k in range(1, 21):
+        for bus in (fast, slow):
+            bus.advance_to(0.01 * k)
+            rec[id(bus)].append(_fifo_si(bus))
+    (a1, w1), (a5, w5) = ((np.concatenate([r[0] for r in rec[id(b)]]),
+                           np.concatenate([r[1] for r in rec[id(b)]])) for b in (fast, slow))
+    assert len(a1) == 201 and len(a5) == 41
+    assert a5 == pytest.approx(a1[::5], abs=1e-9) and w5 == pytest.approx(w1[::5], abs=1e-9)
+    assert fast.tick_hz == 1000 and FakeMPU6050Bus().tick_hz == 8000  # power-on: DLPF off
+
+
+def test_dlpf_filters_the_noise_density():
+    """Noise given as a density is white at the internal rate before the filter: at DLPF 6
+    (5 Hz) the samples are far quieter than at DLPF 1 (184 Hz)."""
+    sd = {}
+    for cfg in (1, 6):
+        bus = FakeMPU6050Bus(at_rest(), accel_noise_density=0.004, gyro_noise_density=1e-3,
+                             rng=np.random.default_rng(1))
+        for reg, v in ((0x6B, 1), (0x1A, cfg), (0x1C, 0), (0x1B, 0), (0x6A, 0x44),
+                       (0x23, 0x78)):
+            bus.write_byte_data(A, reg, v)
+        xs = []
+        for k in range(1, 101):
+            bus.advance_to(0.01 * k)
+            raw = bytes(bus.fifo)
+            bus.fifo.clear()
+            xs.append(np.frombuffer(raw, ">i2").reshape(-1, 6)[:, 0] / 16384 * G)
+        sd[cfg] = float(np.std(np.concatenate(xs)[200:]))
+    # density * sqrt(noise bandwidth): about sqrt(184 / 5) ~ 6 times apart
+    assert 0.004 * math.sqrt(150) < sd[1] < 0.004 * math.sqrt(300)
+    assert sd[6] < sd[1] / 4

@@ -22,6 +22,7 @@ a wrong register or bit in a driver shows up as a failing test.
 from __future__ import annotations
 
 import errno
+import functools
 import math
 import os
 import shutil
@@ -217,6 +218,77 @@ SampleSource = Callable[[float], tuple]
 _ACCEL_LSB_PER_G = (16384.0, 8192.0, 4096.0, 2048.0)
 _GYRO_LSB_PER_DPS = (131.0, 65.5, 32.8, 16.4)
 
+#: The digital low-pass filter per CONFIG DLPF_CFG (register map rev 4.2, register 26):
+#: accel (-3 dB bandwidth Hz, delay ms), gyro (bandwidth Hz, delay ms, output rate Hz).
+#: 7 is "reserved" in the datasheet; the driver treats it as 0 (off), and so does the fake.
+DLPF_TABLE = {
+    0: ((260.0, 0.0), (256.0, 0.98, 8000.0)),
+    1: ((184.0, 2.0), (188.0, 1.9, 1000.0)),
+    2: ((94.0, 3.0), (98.0, 2.8, 1000.0)),
+    3: ((44.0, 4.9), (42.0, 4.8, 1000.0)),
+    4: ((21.0, 8.5), (20.0, 8.3, 1000.0)),
+    5: ((10.0, 13.8), (10.0, 13.4, 1000.0)),
+    6: ((5.0, 19.0), (5.0, 18.6, 1000.0)),
+    7: ((260.0, 0.0), (256.0, 0.98, 8000.0)),
+}
+ACCEL_RATE_HZ = 1000.0  #: the accelerometer's output rate whatever the DLPF (datasheet)
+
+
+def _poles(zeta: float, w0: float, t: float) -> tuple[float, float]:
+    """``a1, a2`` of ``1 + a1 z^-1 + a2 z^-2`` with the poles of a 2nd-order section of
+    damping ``zeta`` (< 1) and natural frequency ``w0`` (rad/s), sampled every ``t`` s."""
+    r = math.exp(-zeta * w0 * t)
+    return -2 * r * math.cos(w0 * math.sqrt(1 - zeta * zeta) * t), r * r
+
+
+def _gain(a1: float, a2: float, f_hz: float, t: float) -> float:
+    z = complex(math.cos(2 * math.pi * f_hz * t), -math.sin(2 * math.pi * f_hz * t))
+    return abs((1 + a1 + a2) / (1 + a1 * z + a2 * z * z))
+
+
+@functools.lru_cache(maxsize=None)
+def dlpf_design(bandwidth_hz: float, delay_s: float, rate_hz: float
+                ) -> tuple[int, float, float, float]:
+    """A causal filter at ``rate_hz`` with the datasheet's -3 dB ``bandwidth_hz`` and
+    ``delay_s``: ``y[k] = b0 u[k - m] - a1 y[k-1] - a2 y[k-2]``; returns ``(m, b0, a1, a2)``.
+
+    The datasheet gives each DLPF setting's bandwidth and delay, not the filter. The fake
+    uses a pure delay of ``m`` whole samples and a unit-DC-gain two-pole section, and
+    takes "delay" as the group delay at DC (the centroid of the impulse response: a step
+    through the filter lags the step by exactly that area). The section's damping and
+    frequency are solved (bisection) so that both figures are met; ``m`` is the fewest
+    whole samples that leave the section at most critically-Butterworth damped (0.707).
+    The slow rows (10 and 5 Hz with 13-19 ms) need a damping below 0.707, i.e. a response
+    that overshoots a little: a non-resonant low-pass of that bandwidth lags more. A zero
+    delay (accelerometer, DLPF off) is no filter: ``(0, 1, 0, 0)``.
+    """
+    if delay_s <= 0:
+        return 0, 1.0, 0.0, 0.0
+    t = 1.0 / rate_hz
+
+    def section(zeta: float) -> tuple[float, float, float]:
+        lo, hi = 2 * math.pi * bandwidth_hz * 0.05, 0.99 * math.pi / t
+        for _ in range(100):  # the bandwidth grows with w0
+            mid = 0.5 * (lo + hi)
+            if _gain(*_poles(zeta, mid, t), bandwidth_hz, t) < 1 / math.sqrt(2):
+                lo = mid
+            else:
+                hi = mid
+        a1, a2 = _poles(zeta, 0.5 * (lo + hi), t)
+        return a1, a2, -(a1 + 2 * a2) / (1 + a1 + a2)  # DC group delay, samples
+
+    want = delay_s * rate_hz
+    m = max(0, math.ceil(want - section(1 / math.sqrt(2))[2] - 1e-9))
+    lo, hi = 0.02, 1 / math.sqrt(2)
+    for _ in range(100):  # the delay grows with the damping up to 0.707
+        mid = 0.5 * (lo + hi)
+        if section(mid)[2] < want - m:
+            lo = mid
+        else:
+            hi = mid
+    a1, a2, _ = section(0.5 * (lo + hi))
+    return m, 1 + a1 + a2, a1, a2
+
 
 def at_rest(accel_mps2=(0.0, 0.0, G), gyro_rads=(0.0, 0.0, 0.0)) -> SampleSource:
     """A source for a sensor lying still (z up by default)."""
@@ -225,9 +297,12 @@ def at_rest(accel_mps2=(0.0, 0.0, G), gyro_rads=(0.0, 0.0, 0.0)) -> SampleSource
 
 
 class StreamSource:
-    """A source fed sample by sample (e.g. by the simulator after each physics step):
-    ``push(t_s, accel_mps2, gyro_rads)``; ``source(t)`` returns the latest sample at or
-    before ``t`` (zero-order hold), or the rest value before the first."""
+    """A source fed interval by interval (e.g. by the simulator after each physics step):
+    ``push(t_s, accel_mps2, gyro_rads)`` gives the values over the interval that ends at
+    ``t_s`` (since the previous push; a physics step's mean specific force and its rate).
+    ``source(t)`` returns the values of the interval holding ``t``: the first pushed with
+    ``t_s >= t``; the latest after the last push, the earliest kept before the first, the
+    rest value before any."""
 
     def __init__(self, rest=(np.array([0.0, 0.0, G]), np.zeros(3)), keep: int = 4096):
         self._buf: deque = deque(maxlen=keep)
@@ -237,20 +312,34 @@ class StreamSource:
         self._buf.append((t_s, np.asarray(accel_mps2, float), np.asarray(gyro_rads, float)))
 
     def __call__(self, t_s: float):
-        best = None
-        for t, a, g in reversed(self._buf):
-            if t <= t_s + 1e-12:
-                best = (a, g)
+        if not self._buf:
+            return self.rest
+        best = self._buf[-1]
+        for item in reversed(self._buf):
+            if item[0] < t_s - 1e-12:
                 break
-        return best if best is not None else (self._buf[0][1:] if self._buf else self.rest)
+            best = item
+        return best[1], best[2]
 
 
 class FakeMPU6050Bus:
     """An MPU6050 at ``address`` behind ``read_byte_data``, ``write_byte_data`` and
-    ``read_i2c_block_data``, sampling ``source`` at the configured rate.
+    ``read_i2c_block_data``, sampling ``source`` as the chip does.
 
-    Time: call :meth:`advance_to` (an :class:`EmulatedClock` listener) so samples are
-    taken at ``k / rate`` seconds; the FIFO (1024 bytes) fills with them.
+    Timing, as the datasheet's CONFIG and SMPLRT_DIV registers set it: while awake the
+    chip ticks at its internal rate, 1 kHz with the DLPF on (DLPF_CFG 1..6) and 8 kHz for
+    the gyro with it off (0, 7; the accelerometer still updates at 1 kHz and repeats),
+    from the instant it wakes. Each tick reads ``source`` and steps the digital low-pass
+    filter of the DLPF_CFG setting (:data:`DLPF_TABLE`, :func:`dlpf_design`: the
+    datasheet's bandwidth and delay; the filter starts settled on the first value it
+    reads after waking, a reset or a new CONFIG). Every ``1 + SMPLRT_DIV``-th tick is a
+    sample: it goes to the data registers and, if enabled, the FIFO (1024 bytes). Call
+    :meth:`advance_to` (an :class:`EmulatedClock` listener) to let time pass.
+
+    Noise: ``accel_noise_density``/``gyro_noise_density`` (per sqrt(Hz)) is white noise at
+    every tick, before the filter, as the chip's own noise is (the samples then carry the
+    noise of the filter's bandwidth); ``accel_noise_mps2``/``gyro_noise_rads`` is white
+    noise added to each sample after it (a plain knob for driver tests).
 
     Faults (all raise ``OSError`` from the bus like a Linux I2C adapter):
         ``fail_next(n, err)``: the next ``n`` transfers fail with ``err`` (121 default).
@@ -262,6 +351,8 @@ class FakeMPU6050Bus:
     Args:
         source: ``source(t_s) -> (accel_mps2 (3,), gyro_rads (3,))``, true values.
         accel_noise_mps2, gyro_noise_rads: white noise std added per sample.
+        accel_noise_density, gyro_noise_density: noise density, m/s^2/sqrt(Hz) and
+            rad/s/sqrt(Hz), at the internal rate before the filter (default 0).
         gyro_bias_rads: constant gyro offset (what the bias calibration should find).
         rng: numpy Generator for the noise (seeded for reproducible runs).
     """
@@ -269,10 +360,12 @@ class FakeMPU6050Bus:
     def __init__(self, source: SampleSource | None = None, address: int = 0x68,
                  who_am_i: int = 0x68, accel_noise_mps2: float = 0.0,
                  gyro_noise_rads: float = 0.0, gyro_bias_rads=(0.0, 0.0, 0.0),
-                 rng: np.random.Generator | None = None):
+                 rng: np.random.Generator | None = None, accel_noise_density: float = 0.0,
+                 gyro_noise_density: float = 0.0):
         self.source = source or at_rest()
         self.address, self.who_am_i = address, who_am_i
         self.accel_noise, self.gyro_noise = accel_noise_mps2, gyro_noise_rads
+        self.accel_density, self.gyro_density = accel_noise_density, gyro_noise_density
         self.gyro_bias = np.asarray(gyro_bias_rads, float)
         self.rng = rng or np.random.default_rng(0)
         self.t = 0.0
@@ -293,17 +386,29 @@ class FakeMPU6050Bus:
         self.fifo = bytearray()
         self._reset_reads = 0
         self._last_fifo_byte = 0
-        self._next_sample_t = self.t
+        self._restart(self.t)
+
+    def _restart(self, t_s: float) -> None:
+        """Ticks from ``t_s`` at the rate of the current CONFIG, the filter unsettled."""
+        self._tick0_t, self._tick = t_s, 0
+        self._dlpf = None  # (per-channel m, b0, a1, a2, delay lines, y1, y2), lazily
 
     @property
     def asleep(self) -> bool:
         return bool(self.regs[0x6B] & 0x40)
 
     @property
+    def dlpf_cfg(self) -> int:
+        return self.regs[0x1A] & 0x07
+
+    @property
+    def tick_hz(self) -> float:
+        """Internal (gyro output) rate, Hz: 8 kHz with the DLPF off, 1 kHz with it on."""
+        return DLPF_TABLE[self.dlpf_cfg][1][2]
+
+    @property
     def sample_rate_hz(self) -> float:
-        dlpf = self.regs[0x1A] & 0x07
-        base = 8000.0 if dlpf in (0, 7) else 1000.0
-        return base / (1 + self.regs[0x19])
+        return self.tick_hz / (1 + self.regs[0x19])
 
     def fail_next(self, n: int, err: int = errno.EREMOTEIO) -> None:
         self._fail_next, self._fail_errno = n, err
@@ -314,18 +419,58 @@ class FakeMPU6050Bus:
     # --- time ---------------------------------------------------------------------------
 
     def advance_to(self, t_s: float) -> None:
-        """Take every sample due up to ``t_s`` (s)."""
-        while self._next_sample_t <= t_s + 1e-12:
-            ts = self._next_sample_t
+        """Run every internal tick due up to ``t_s`` (s), sampling every 1 + SMPLRT_DIV."""
+        rate = self.tick_hz
+        while True:
+            ts = self._tick0_t + self._tick / rate
+            if ts > t_s + 1e-12:
+                break
             if not self.asleep and not self.halt_sampling:
-                self._sample(ts)
-            self._next_sample_t = ts + 1.0 / self.sample_rate_hz
+                y = self._filter(ts, rate)
+                if self._tick % (1 + self.regs[0x19]) == 0:
+                    self._sample(y)
+            self._tick += 1
         self.t = max(self.t, t_s)
 
-    def _encode(self, ts: float) -> bytes:
+    def _design(self, rate: float):
+        (abw, adl), (gbw, gdl, _) = DLPF_TABLE[self.dlpf_cfg]
+        a = dlpf_design(abw, adl * 1e-3, ACCEL_RATE_HZ)
+        g = dlpf_design(gbw, gdl * 1e-3, rate)
+        coef = np.array([a[1:]] * 3 + [g[1:]] * 3)  # (6, 3): b0, a1, a2 per channel
+        return (a[0], g[0]), coef
+
+    def _filter(self, ts: float, rate: float) -> np.ndarray:
+        """One internal tick: read the source, step the DLPF; the 6 filtered values."""
         a, g = self.source(ts)
-        a = np.asarray(a, float) + self.accel_noise * self.rng.standard_normal(3)
-        g = np.asarray(g, float) + self.gyro_bias + self.gyro_noise * self.rng.standard_normal(3)
+        u = np.concatenate([np.asarray(a, float), np.asarray(g, float) + self.gyro_bias])
+        accel_tick = self._tick % max(1, int(round(rate / ACCEL_RATE_HZ))) == 0
+        if self.accel_density or self.gyro_density:
+            sig = np.repeat([self.accel_density * math.sqrt(ACCEL_RATE_HZ / 2),
+                             self.gyro_density * math.sqrt(rate / 2)], 3)
+            u = u + sig * self.rng.standard_normal(6)
+        if self._dlpf is None:
+            (ma, mg), coef = self._design(rate)
+            self._dlpf = {"coef": coef, "lines": [deque([u[:3]] * (ma + 1), maxlen=ma + 1),
+                                                  deque([u[3:]] * (mg + 1), maxlen=mg + 1)],
+                          "y1": u.copy(), "y2": u.copy()}
+        f = self._dlpf
+        lines = f["lines"]
+        if accel_tick:
+            lines[0].append(u[:3])
+        lines[1].append(u[3:])
+        x = np.concatenate([lines[0][0], lines[1][0]])  # the inputs m ticks ago
+        b0, a1, a2 = f["coef"].T
+        y = b0 * x - a1 * f["y1"] - a2 * f["y2"]
+        if not accel_tick:  # the accelerometer holds its last output between its ticks
+            y[:3] = f["y1"][:3]
+            f["y2"][3:], f["y1"][3:] = f["y1"][3:], y[3:]
+        else:
+            f["y2"], f["y1"] = f["y1"], y
+        return y
+
+    def _encode(self, y: np.ndarray) -> bytes:
+        a = y[:3] + self.accel_noise * self.rng.standard_normal(3)
+        g = y[3:] + self.gyro_noise * self.rng.standard_normal(3)
         sa = _ACCEL_LSB_PER_G[(self.regs[0x1C] >> 3) & 3] / G
         sg = _GYRO_LSB_PER_DPS[(self.regs[0x1B] >> 3) & 3] * 180 / math.pi
         temp = (25.0 - 36.53) * 340
@@ -333,8 +478,8 @@ class FakeMPU6050Bus:
         words = np.clip(np.round(np.nan_to_num(words)), -32768, 32767).astype(">i2")
         return words.tobytes()
 
-    def _sample(self, ts: float) -> None:
-        raw = self._encode(ts)
+    def _sample(self, y: np.ndarray) -> None:
+        raw = self._encode(y)
         self.regs[0x3B:0x49] = raw
         self.regs[0x3A] |= 0x01  # DATA_RDY
         self.samples_taken += 1
@@ -417,7 +562,9 @@ class FakeMPU6050Bus:
                 self.fifo.clear()
             value &= ~0x07 & 0xFF  # reset bits self-clear
         if reg == 0x6B and self.asleep and not value & 0x40:
-            self._next_sample_t = self.t  # sampling resumes on wake
+            self._restart(self.t)  # ticking resumes on wake, the filter unsettled
+        if reg == 0x1A and (value & 0x07) != self.dlpf_cfg:  # a new filter and tick rate
+            self._restart(self._tick0_t + self._tick / self.tick_hz)
         if reg in (0x75, 0x72, 0x73, 0x3A) or 0x3B <= reg <= 0x48:
             return  # read-only
         self.regs[reg] = value & 0xFF

@@ -17,7 +17,7 @@ from onearm.robots.base import NAN
 from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
 from onearm.robots.pi.robot import PiRobot
 from onearm.sensing.mpu6050_model import MPU6050Model
-from onearm.sensing.mpu6050_spec import MPU6050Config
+from onearm.sensing.mpu6050_spec import G, MPU6050Config
 
 #: the emulated servos' true pulse map: 500 us at 0 deg, 2500 us at 180 deg
 EMULATED_PULSE_US = (500.0, 2500.0)
@@ -52,9 +52,12 @@ class EmulatedWorld:
         self.source.push(t, a + self.accel_bias, g)
 
     def __call__(self, t_s: float) -> None:
+        """Simulate up to the first physics step ending at or after ``t_s``: the sensor
+        ticking at ``t_s`` reads the step that holds it (a physics step's values belong to
+        the interval it ends, :class:`~onearm.hardware.fakes.StreamSource`)."""
         ph = self.physics
         ph.set_targets_deg(self.servo_targets_deg())
-        n = int(math.floor((t_s - self.t) / ph.dt + 1e-9))
+        n = int(math.ceil((t_s - self.t) / ph.dt - 1e-9))
         if n <= 0:
             return
 
@@ -103,9 +106,10 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
     world = EmulatedWorld(physics, tree, source, [c.channel for c in cfgs],
                           accel_bias_mps2=model.accel_bias_ms2)
     addr = imu_cfg.get("address", 0x68)
+    c = model.config  # the chip's noise densities, filtered by its DLPF in the fake
     bus = FakeMPU6050Bus(source, address=int(addr, 0) if isinstance(addr, str) else int(addr),
-                         accel_noise_mps2=model.accel_sigma_ms2,
-                         gyro_noise_rads=model.gyro_sigma_rads,
+                         accel_noise_density=c.accel_noise_ug_rthz * 1e-6 * G,
+                         gyro_noise_density=math.radians(c.gyro_noise_dps_rthz),
                          gyro_bias_rads=model.gyro_bias_rads, rng=rng)
     clock = EmulatedClock()
     # pins first (what the servos are told), then physics, then the sensor sampling it
