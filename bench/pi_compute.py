@@ -34,7 +34,7 @@ def timed(store: dict, key: str, fn):
 
 
 def one_run(strokes: int, seed: int) -> dict[str, float]:
-    import onearm.robots.pi.robot as pi_mod
+    import onearm.robots.stroke as pi_mod  # the stroke driver calls the estimator
     from onearm.hardware.pwm import SysfsPWM
     from onearm.robots.pi.emulated import emulated_pi_robot
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from onearm.errors import BadInput
 from onearm.sensing.estimate import estimate_stroke
 from onearm.sensing.mpu6050_model import MPU6050Model
 from onearm.sensing.mpu6050_spec import G, MPU6050Config
@@ -124,3 +125,46 @@ def test_wait_still_holds_until_still_or_gives_up():
     held.clear()
     assert not gait.wait_still(lambda: False, held.append)
     assert sum(held) == pytest.approx(1.0 - gait.settle_end_s - gait.rest_end_s)
+
+
+def turning_about_the_origin(r_m, dpsi_rad: float, move_s: float = 0.6):
+    """Level robot turning in place about its chassis origin by ``dpsi_rad`` (smooth
+    1 - cos profile) with the sensor at ``r_m`` from the origin: the sensor circles."""
+    n0, nm = int(REST * FS), int(move_s * FS)
+    t = np.arange(nm) / FS
+    s = 0.5 * (1 - np.cos(np.pi * t / move_s))
+    sd = 0.5 * (np.pi / move_s) * np.sin(np.pi * t / move_s)
+    sdd = 0.5 * (np.pi / move_s) ** 2 * np.cos(np.pi * t / move_s)
+    psi, w, wd = dpsi_rad * s, dpsi_rad * sd, dpsi_rad * sdd
+    rx, ry, rz = r_m
+    c, si = np.cos(psi), np.sin(psi)
+    # world acceleration of the point Rz(psi) r, then into the turning sensor's axes
+    ax = rx * (-si * wd - c * w**2) - ry * (c * wd - si * w**2)
+    ay = rx * (c * wd - si * w**2) + ry * (-si * wd - c * w**2)
+    acc = np.stack([c * ax + si * ay, -si * ax + c * ay, np.full(nm, G)], 1)
+    gyr = np.stack([np.zeros(nm), np.zeros(nm), w], 1)
+    rest = np.tile([0.0, 0.0, G], (n0, 1))
+    return (np.vstack([rest, acc, rest]),
+            np.vstack([np.zeros((n0, 3)), gyr, np.zeros((n0, 3))]))
+
+
+@pytest.mark.parametrize("dpsi_deg", [30.0, -15.0])
+def test_lever_arm_a_turn_about_the_chassis_origin_moves_it_by_nothing(dpsi_deg):
+    r = (-0.015, 0.0, 0.048)  # the model's imu site: 1.5 cm behind, 4.8 cm above
+    acc, gyr = turning_about_the_origin(r, np.deg2rad(dpsi_deg))
+    e = estimate_stroke(acc, gyr, FS, REST, REST, imu_position_m=r)
+    assert e.dx_cm == pytest.approx(0.0, abs=0.01) and e.dy_cm == pytest.approx(0.0, abs=0.01)
+    assert e.dheading_deg == pytest.approx(dpsi_deg, abs=0.05)
+    # without the lever arm it reports the sensor's chord of the circle instead
+    raw = estimate_stroke(acc, gyr, FS, REST, REST)
+    p = np.deg2rad(dpsi_deg)
+    assert raw.dx_cm == pytest.approx(100 * r[0] * (np.cos(p) - 1), abs=0.01)
+    assert raw.dy_cm == pytest.approx(100 * r[0] * np.sin(p), abs=0.01)
+    assert abs(raw.dy_cm) > 0.3
+
+
+def test_imu_position_is_checked():
+    acc, gyr = scripted(0.01, 0.0, 0.0)
+    for bad in ([0.0, 0.0], [0.0, float("nan"), 0.0], [2.0, 0.0, 0.0], "front"):
+        with pytest.raises(BadInput, match="IMU position"):
+            estimate_stroke(acc, gyr, FS, REST, REST, imu_position_m=bad)

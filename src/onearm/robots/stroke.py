@@ -21,17 +21,27 @@ Each phase lasts as long as the slowest servo needs at its rated speed (paper Ta
 0.10 s/60 deg) plus ``settle_s`` for the servo to arrive, open loop, as the Pi does it
 (hobby servos report no position). The arm is home at every stroke's end, so the next
 stroke does not depend on where the last one left the arm.
+
+One driver, :func:`perform_stroke`, runs this for every robot: the simulator and the Pi
+(real or emulated) only supply a :class:`StrokeBody` (how to hold a pose while the IMU
+records, what the record is, where the servos are, the ground truth if any). So the
+phases, the stillness wait, the rule for the angles reached (the servos' angles at the
+end of ``sweep``, the phase that holds the full command), the estimate or NaN and the
+truth are the same code on both. Pure numpy: the Pi imports it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 
-from onearm.errors import BadInput
+from onearm.errors import BadInput, HardwareError
+from onearm.robots.base import NAN, Outcome
+from onearm.sensing.estimate import Estimate, estimate_stroke
+from onearm.sensing.still import StillRule
 
 
 @dataclass(frozen=True)
@@ -87,3 +97,97 @@ class Stroke:
             prev = pose
         # the robot must be still for the whole final rest segment the estimator uses
         yield "settle", home.copy(), self.settle_end_s + self.rest_end_s
+
+
+class StrokeBody(Protocol):
+    """What :func:`perform_stroke` needs of a robot: its servos, IMU record and clock.
+
+    Attributes:
+        home_deg: the rest pose, servo degrees.
+        speed_dps: the servo speed the phases are timed by, deg/s.
+        sample_hz: the rate of the IMU record, Hz.
+    """
+
+    home_deg: np.ndarray
+    speed_dps: float
+    sample_hz: float
+
+    def begin(self) -> None:
+        """Be at home and start the IMU record: the stroke's time 0."""
+
+    def hold_pose(self, phase: str, target_deg: np.ndarray, duration_s: float) -> None:
+        """Command ``target_deg`` and hold it for ``duration_s`` from now, recording."""
+
+    def record(self) -> tuple[np.ndarray, np.ndarray]:
+        """The IMU record so far: accel (n, 3) m/s^2 and gyro (n, 3) rad/s, as measured."""
+
+    def servo_deg(self) -> np.ndarray:
+        """The servos' angles as the robot knows them now, degrees."""
+
+    def end(self) -> None:
+        """Stop the IMU record."""
+
+    def elapsed_s(self) -> float:
+        """Time since :meth:`begin`, seconds (simulated, emulated or wall)."""
+
+    def truth(self) -> tuple[float, float, float] | None:
+        """The chassis pose ``(x_m, y_m, yaw_rad)`` where it is known; None on a real robot."""
+
+
+def perform_stroke(gait: Stroke, body: StrokeBody, cmd_deg, rule: StillRule, *,
+                   imu_position_m=(0.0, 0.0, 0.0), method: str = "strapdown",
+                   log: list | None = None) -> Outcome:
+    """One stroke towards ``cmd_deg`` (already clamped, degrees) on ``body``.
+
+    The phases of ``gait`` (module doc), each held for its duration; then home is held
+    until ``rule`` reads the record as still (:meth:`Stroke.wait_still`). A still stroke is
+    measured by :func:`onearm.sensing.estimate.estimate_stroke` (``method``, the IMU's
+    lever arm ``imu_position_m``, m); one still moving after ``max_settle_s`` is
+    unmeasurable (NaN). ``angles_deg`` are the servos' angles at the end of ``sweep``;
+    ``true_*`` come from ``body.truth()`` at the start and the end (NaN if None). The
+    Outcome has no trace (robots add their own). ``log``, if given, gets each step:
+    ``(phase, target_deg list, duration_s)`` and ``("still?", answer)`` per check.
+    """
+    cmd = np.asarray(cmd_deg, dtype=float)
+    body.begin()
+    pose0 = body.truth()
+    reached = cmd.copy()
+    for name, target, dur in gait.phases(body.home_deg, cmd, body.speed_dps):
+        if log is not None:
+            log.append((name, target.tolist(), dur))
+        body.hold_pose(name, target, dur)
+        if name == "sweep":  # the full command: the angles the servos reached
+            reached = np.asarray(body.servo_deg(), dtype=float)
+    home = np.asarray(body.home_deg, dtype=float)
+
+    def still() -> bool:
+        ok = rule.stroke_is_still(*body.record(), body.sample_hz, gait.rest_start_s)
+        if log is not None:
+            log.append(("still?", ok))
+        return ok
+
+    def hold(dt_s: float) -> None:
+        if log is not None:
+            log.append(("settle", home.tolist(), dt_s))
+        body.hold_pose("settle", home, dt_s)
+
+    is_still = gait.wait_still(still, hold)
+    body.end()
+    est = Estimate(NAN, NAN, NAN)  # still moving after max_settle_s: unmeasurable
+    if is_still:
+        try:
+            est = estimate_stroke(*body.record(), body.sample_hz, gait.rest_start_s,
+                                  gait.rest_end_s, method=method,
+                                  imu_position_m=imu_position_m)
+        except BadInput as exc:  # too few samples: the IMU record is broken
+            raise HardwareError(f"IMU record of the stroke is unusable: {exc}") from exc
+    out = Outcome(angles_deg=reached, dx_cm=est.dx_cm, dy_cm=est.dy_cm,
+                  dheading_deg=est.dheading_deg, duration_s=body.elapsed_s())
+    pose1 = body.truth()
+    if pose0 is not None and pose1 is not None:
+        (x0, y0, yaw0), (x1, y1, yaw1) = pose0, pose1
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        out.true_dx_cm = 100 * (c * (x1 - x0) + s * (y1 - y0))
+        out.true_dy_cm = 100 * (-s * (x1 - x0) + c * (y1 - y0))
+        out.true_dheading_deg = math.degrees(math.remainder(yaw1 - yaw0, 2 * math.pi))
+    return out

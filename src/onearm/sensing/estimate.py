@@ -17,7 +17,12 @@ Method (strapdown with zero-velocity update):
 4. Integrated once (trapezoid) to velocity, the velocity is forced to zero at rest and
    its drift over the moving part removed linearly (zero at both ends: ZUPT), then
    integrated again to position.
-5. Position and the final forward axis are projected onto the level plane (normal to
+5. Lever arm: that is the motion of the sensor. The robot's motion is that of its
+   chassis origin, ``r`` (``imu_position_m``, the sensor's position from the origin in
+   the sensor's axes) away: the origin moved by the sensor's displacement minus
+   ``(R_end - I) r``, ``R_end`` the rotation over the stroke from step 2. A pure turn
+   about the origin moves the sensor on a circle and the origin not at all.
+6. Position and the final forward axis are projected onto the level plane (normal to
    the rest gravity vector): dx, dy along the start forward/left axes; heading change is
    the angle of the forward axis about "up".
 
@@ -98,12 +103,22 @@ def _rotations_imufusion(gyro_rads: np.ndarray, accel_ms2: np.ndarray, dt: float
 
 
 def estimate_stroke(accel_ms2, gyro_rads, sample_hz: float, rest_start_s: float,
-                    rest_end_s: float, method: str = "strapdown") -> Estimate:
-    """Estimate one stroke (see module doc). Arrays are ``(n, 3)``; rates in Hz, times s."""
+                    rest_end_s: float, method: str = "strapdown",
+                    imu_position_m=(0.0, 0.0, 0.0)) -> Estimate:
+    """Estimate one stroke (see module doc). Arrays are ``(n, 3)``; rates in Hz, times s;
+    ``imu_position_m``: the sensor's position from the chassis origin, m, sensor axes
+    (the robot's: the model's ``imu`` site, the Pi config's ``[imu] position_m``)."""
     a = np.asarray(accel_ms2, dtype=float)
     w = np.asarray(gyro_rads, dtype=float)
     if a.ndim != 2 or a.shape[1] != 3 or a.shape != w.shape:
         raise BadInput(f"IMU samples: give accel and gyro as (n, 3) arrays, got {a.shape}, {w.shape}")
+    try:
+        r = np.asarray(imu_position_m, dtype=float)
+    except (TypeError, ValueError):
+        r = np.full(1, np.nan)
+    if r.shape != (3,) or not np.all(np.isfinite(r)) or np.any(np.abs(r) > 1.0):
+        raise BadInput(f"IMU position {imu_position_m!r}: give [x, y, z] in m from the "
+                       "chassis origin (within 1 m), e.g. [-0.015, 0, 0.048]")
     dt = 1.0 / float(sample_hz)
     n = len(a)
     n0 = max(1, int(round(rest_start_s * sample_hz)))
@@ -130,6 +145,7 @@ def estimate_stroke(accel_ms2, gyro_rads, sample_hz: float, rest_start_s: float,
     v[i0:i1 + 1] = v_moving
     p = np.zeros_like(v)
     p[1:] = np.cumsum(0.5 * (v[1:] + v[:-1]) * dt, axis=0)
+    d = p[-1] - (R[-1] - np.eye(3)) @ r  # the chassis origin's displacement (lever arm)
     up = g0 / np.linalg.norm(g0)
     fwd = np.array([1.0, 0.0, 0.0]) - up[0] * up
     fwd /= np.linalg.norm(fwd)
@@ -137,6 +153,6 @@ def estimate_stroke(accel_ms2, gyro_rads, sample_hz: float, rest_start_s: float,
     f_end = R[-1] @ np.array([1.0, 0.0, 0.0])
     f_end = f_end - (f_end @ up) * up
     dpsi = np.arctan2(np.cross(fwd, f_end) @ up, fwd @ f_end)
-    return Estimate(float(100 * p[-1] @ fwd), float(100 * p[-1] @ left), float(np.rad2deg(dpsi)))
+    return Estimate(float(100 * d @ fwd), float(100 * d @ left), float(np.rad2deg(dpsi)))
 
 

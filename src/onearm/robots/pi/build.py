@@ -61,7 +61,7 @@ def make_outputs(pwm: dict[str, Any], cfgs: Sequence[ServoConfig], clock, *,
 
 
 IMU_FIELDS = ("bus", "address", "accel_range_g", "gyro_range_dps", "dlpf", "sample_rate_hz",
-              "retries", "gyro_bias_rads")
+              "retries", "gyro_bias_rads", "position_m")
 
 
 

@@ -79,12 +79,14 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
     Args:
         seed: seeds the sensor noise and bias of the fake MPU6050.
         config: pi TOML (path or dict); default: calibration matching the simulator
-            (500..2500 us over 0..180 deg, rest at the model's home pose).
+            (500..2500 us over 0..180 deg, rest at the model's home pose) and the IMU's
+            position (``[imu] position_m``) from the model's ``imu`` site.
         pwm_root: folder for the fake sysfs tree (a temporary one, removed on close,
             if None).
         bus_faults: ``bus_faults(fake_bus)`` called after set-up, to inject faults.
     """
     from onearm.robots.sim.physics import SimPhysics
+    from onearm.robots.sim.robot import imu_position_m
 
     physics = SimPhysics(xml_path)
     data = _load(config) if config is not None else {}
@@ -126,8 +128,10 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
         tree.service(clock.now())  # record the final (released) pulses
         tree.cleanup()
 
+    # the lever arm the estimator corrects for: the config's, else the model's imu site
     robot = cls(servos, imu, clock, gait=make_gait(data), truth=world.pose,
-                on_close=close_all)
+                on_close=close_all,
+                imu_position_m=imu_cfg.get("position_m", imu_position_m(physics)))
     robot.devices = {"tree": tree, "bus": bus, "world": world, "clock": clock}
     return robot
 

@@ -19,7 +19,6 @@ imported there, so the Pi install needs no simulator.
 from __future__ import annotations
 
 import contextlib
-import math
 import signal
 import threading
 from pathlib import Path
@@ -32,9 +31,8 @@ from onearm.hardware import SystemClock
 from onearm.hardware.mpu6050 import MPU6050
 from onearm.hardware.servo import Servo, move_together, servo_configs_from
 from onearm.robots import stroke as gaits
-from onearm.robots.base import NAN, Outcome
+from onearm.robots.base import Outcome
 from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
-from onearm.sensing.estimate import Estimate, estimate_stroke
 from onearm.sensing.mpu6050_spec import MPU6050Config
 from onearm.sensing.still import StillRule
 
@@ -58,13 +56,16 @@ class PiRobot:
             fills the ``true_*`` fields. None on the real robot (they stay NaN).
         on_close: called last by :meth:`close` (closes buses, removes temp folders).
         lost_imu_s: no new IMU sample for this long during a stroke is a lost IMU, s.
+        imu_position_m: the MPU6050's position from the chassis origin (centre of the base
+            plate at axle height), m, sensor axes (``[imu] position_m``): the estimator
+            reports the origin's motion (the lever-arm correction). Default: at the origin.
     """
 
     def __init__(self, servos: Sequence[Servo], imu: MPU6050, clock=None,
                  gait: gaits.Stroke | None = None,
                  truth: Callable[[], tuple[float, float, float]] | None = None,
                  on_close: Callable[[], None] | None = None, lost_imu_s: float = 0.1,
-                 trace: bool = True):
+                 trace: bool = True, imu_position_m=(0.0, 0.0, 0.0)):
         if len(servos) != 2:
             raise BadInput(f"PiRobot needs 2 servos (shoulder, elbow), got {len(servos)}")
         self.servos = list(servos)
@@ -74,6 +75,7 @@ class PiRobot:
         self.truth, self._on_close = truth, on_close
         self.lost_imu_s = max(float(lost_imu_s), 5.0 / imu.sample_rate_hz)
         self.trace = trace
+        self.imu_position_m = _position(imu_position_m)
         self.n_servos = 2
         self.limits_deg = np.array([[s.config.min_deg, s.config.max_deg] for s in servos])
         self.home_deg = np.array([s.config.rest_deg for s in servos])
@@ -122,7 +124,8 @@ class PiRobot:
             for c in reversed(closers):
                 c()
 
-        return cls(servos, imu, clock, gait=make_gait(data), on_close=close_all)
+        return cls(servos, imu, clock, gait=make_gait(data), on_close=close_all,
+                   imu_position_m=imu_cfg.get("position_m", (0.0, 0.0, 0.0)))
 
     # --- the stroke ------------------------------------------------------------------
 
@@ -165,82 +168,15 @@ class PiRobot:
                                  window_s=self.gait.rest_end_s)
 
     def _stroke(self, cmd: np.ndarray) -> Outcome:
-        clock, imu = self.clock, self.imu
-        acc: list[np.ndarray] = []
-        gyr: list[np.ndarray] = []
-        tr: dict[str, list] = {"time_s": [], "shoulder_deg": [], "elbow_deg": [],
-                               "phase": []}
-        phase = ["rest"]
-
-        def on_step():
-            a, g = imu.read_fifo()
-            now = clock.now()
-            if len(a):
-                acc.append(a)
-                gyr.append(g)
-                last_sample[0] = now
-            elif now - last_sample[0] > self.lost_imu_s:
-                raise HardwareError(
-                    f"MPU6050 stopped producing samples ({now - last_sample[0]:.2f} s without"
-                    " one during a stroke): check its power and wiring")
-            if self.trace:
-                tr["time_s"].append(round(now - t0, 6))
-                tr["shoulder_deg"].append(self.servos[0].angle_deg)
-                tr["elbow_deg"].append(self.servos[1].angle_deg)
-                tr["phase"].append(phase[0])
-
-        # the stroke starts from the rest pose, whatever happened before
-        move_together(self.servos, self.home_deg, STEP_S)
-        pose0 = self.truth() if self.truth else None
-        imu.start_fifo()
-        t0 = clock.now()
-        last_sample = [t0]
-        reached, at_cmd = cmd.copy(), False
-        for name, target, dur in self.gait.phases(self.home_deg, cmd, self.speed_dps):
-            phase[0] = name
-            start = clock.now()
-            move_together(self.servos, target, STEP_S, on_step)
-            while (left := dur - (clock.now() - start)) > 1e-9:
-                clock.sleep(min(STEP_S, left))
-                on_step()
-            if not at_cmd and np.array_equal(target, cmd):  # the commanded pose
-                reached, at_cmd = np.array([s.angle_deg for s in self.servos]), True
-
-        # hold home until the IMU says the robot is still (the same rule as the simulator)
-        def record():
-            return (np.concatenate(acc) if acc else np.zeros((0, 3)),
-                    np.concatenate(gyr) if gyr else np.zeros((0, 3)))
-
-        def hold(dt_s):
-            start = clock.now()
-            while (left := dt_s - (clock.now() - start)) > 1e-9:
-                clock.sleep(min(STEP_S, left))
-                on_step()
-
-        rule = self.still_rule()
-        still = self.gait.wait_still(
-            lambda: rule.stroke_is_still(*record(), imu.sample_rate_hz,
-                                         self.gait.rest_start_s), hold)
-        imu.stop_fifo()
-        a, g = record()
+        body = _PiBody(self)
         try:
-            est = estimate_stroke(a, g, imu.sample_rate_hz, self.gait.rest_start_s,
-                                  self.gait.rest_end_s)
-        except BadInput as exc:
-            raise HardwareError(f"IMU record of the stroke is unusable: {exc}") from exc
-        if not still:  # still moving after max_settle_s: unmeasurable, the learner skips it
-            est = Estimate(NAN, NAN, NAN)
-        out = Outcome(angles_deg=reached, dx_cm=est.dx_cm, dy_cm=est.dy_cm,
-                      dheading_deg=est.dheading_deg, duration_s=clock.now() - t0,
-                      trace=dict(tr, imu_hz=imu.sample_rate_hz, imu_samples=len(a))
-                      if self.trace else None)
-        if pose0 is not None:
-            x0, y0, yaw0 = pose0
-            x1, y1, yaw1 = self.truth()
-            c, s = math.cos(yaw0), math.sin(yaw0)
-            out.true_dx_cm = 100 * (c * (x1 - x0) + s * (y1 - y0))
-            out.true_dy_cm = 100 * (-s * (x1 - x0) + c * (y1 - y0))
-            out.true_dheading_deg = math.degrees(math.remainder(yaw1 - yaw0, 2 * math.pi))
+            out = gaits.perform_stroke(self.gait, body, cmd, self.still_rule(),
+                                       imu_position_m=self.imu_position_m)
+        finally:
+            body.end()
+        if self.trace:
+            out.trace = dict(body.tr, imu_hz=self.imu.sample_rate_hz,
+                             imu_samples=len(body.record()[0]))
         return out
 
     # --- safety ----------------------------------------------------------------------
@@ -305,6 +241,85 @@ class PiRobot:
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.state = dict(state)
+
+
+def _position(v) -> np.ndarray:
+    try:
+        r = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        r = np.full(1, np.nan)
+    if r.shape != (3,) or not np.all(np.isfinite(r)) or np.any(np.abs(r) > 1.0):
+        raise BadInput(f"[imu] position_m = {v!r} is invalid: give [x, y, z], m from the "
+                       "chassis origin in the sensor's axes, e.g. [-0.015, 0.0, 0.048]")
+    return r
+
+
+class _PiBody:
+    """The Pi's devices as a :class:`onearm.robots.stroke.StrokeBody`: rate-limited servo
+    moves in steps of one PWM frame, the MPU6050 FIFO drained every step (a lost IMU is a
+    :class:`HardwareError`), the servos' commanded angles (hobby servos report none), the
+    emulated world's truth if there is one, a per-step trace."""
+
+    def __init__(self, robot: PiRobot):
+        self.robot, self.clock, self.imu = robot, robot.clock, robot.imu
+        self.home_deg = robot.home_deg
+        self.speed_dps = robot.speed_dps
+        self.sample_hz = robot.imu.sample_rate_hz
+        self.acc: list[np.ndarray] = []
+        self.gyr: list[np.ndarray] = []
+        self.tr: dict[str, list] = {"time_s": [], "shoulder_deg": [], "elbow_deg": [],
+                                    "phase": []}
+        self.phase, self.t0, self.last_sample, self._fifo_on = "rest", 0.0, 0.0, False
+
+    def begin(self) -> None:
+        # the stroke starts from the rest pose, whatever happened before
+        move_together(self.robot.servos, self.home_deg, STEP_S)
+        self.imu.start_fifo()
+        self._fifo_on = True
+        self.t0 = self.last_sample = self.clock.now()
+
+    def _on_step(self) -> None:
+        a, g = self.imu.read_fifo()
+        now = self.clock.now()
+        if len(a):
+            self.acc.append(a)
+            self.gyr.append(g)
+            self.last_sample = now
+        elif now - self.last_sample > self.robot.lost_imu_s:
+            raise HardwareError(
+                f"MPU6050 stopped producing samples ({now - self.last_sample:.2f} s without"
+                " one during a stroke): check its power and wiring")
+        if self.robot.trace:
+            self.tr["time_s"].append(round(now - self.t0, 6))
+            self.tr["shoulder_deg"].append(self.robot.servos[0].angle_deg)
+            self.tr["elbow_deg"].append(self.robot.servos[1].angle_deg)
+            self.tr["phase"].append(self.phase)
+
+    def hold_pose(self, phase: str, target_deg, duration_s: float) -> None:
+        self.phase = phase
+        start = self.clock.now()
+        move_together(self.robot.servos, target_deg, STEP_S, self._on_step)
+        while (left := duration_s - (self.clock.now() - start)) > 1e-9:
+            self.clock.sleep(min(STEP_S, left))
+            self._on_step()
+
+    def record(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.concatenate(self.acc) if self.acc else np.zeros((0, 3)),
+                np.concatenate(self.gyr) if self.gyr else np.zeros((0, 3)))
+
+    def servo_deg(self) -> np.ndarray:
+        return np.array([s.angle_deg for s in self.robot.servos])
+
+    def end(self) -> None:
+        if self._fifo_on:
+            self._fifo_on = False
+            self.imu.stop_fifo()
+
+    def elapsed_s(self) -> float:
+        return self.clock.now() - self.t0
+
+    def truth(self) -> tuple[float, float, float] | None:
+        return self.robot.truth() if self.robot.truth else None
 
 
 # --- building blocks (also used by onearm calibrate and the hardware check) ------------

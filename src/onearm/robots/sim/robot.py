@@ -34,11 +34,10 @@ import numpy as np
 
 from onearm.errors import BadInput
 from onearm.robots import stroke as gaits
-from onearm.robots.base import NAN, Outcome
+from onearm.robots.base import Outcome
 from onearm.robots.sim.physics import (
     SimPhysics,
 )
-from onearm.sensing.estimate import Estimate, estimate_stroke
 from onearm.sensing.mpu6050_model import MPU6050Model
 from onearm.sensing.mpu6050_spec import MPU6050Config
 from onearm.sensing.still import StillRule
@@ -75,83 +74,26 @@ class SimRobot:
 
     # -- the stroke -------------------------------------------------------------------
     def perform(self, angles_deg) -> Outcome:
-        """One stroke towards ``angles_deg`` (shoulder, elbow; degrees, clamped).
+        """One stroke towards ``angles_deg`` (shoulder, elbow; degrees, clamped), by the
+        stroke driver shared with the Pi (:func:`onearm.robots.stroke.perform_stroke`).
 
         The stroke ends when the IMU reads the robot as still (:meth:`onearm.robots.stroke.
         Stroke.wait_still`, :class:`onearm.sensing.estimate.StillRule`). If it is still moving
         after the gait's ``max_settle_s``, the stroke is unmeasurable: ``dx_cm``,
         ``dy_cm`` and ``dheading_deg`` are NaN (the ``true_*`` fields are filled as
-        always); learners skip such strokes."""
+        always); learners skip such strokes. The estimate is of the chassis origin's
+        motion: the IMU's lever arm is the model's ``imu`` site (:func:`imu_position_m`)."""
         if self._closed:
             raise BadInput("the simulated robot is closed: make a new SimRobot")
         ph = self.physics
         ph.set_targets_deg(ph.home_deg)
         cmd = ph.clamp_deg(angles_deg)  # NaN -> home: the servo holds its pose
-        fs = self.imu.config.sample_hz
-        every = max(1, int(round(1.0 / (fs * ph.dt))))
-        fs = 1.0 / (every * ph.dt)
-        tr_every = max(1, int(round(1.0 / (TRACE_HZ * ph.dt))))
-        x0, y0, yaw0 = ph.chassis_pose()
-        t0 = float(ph.data.time)
-        acc, gyr = [], []
-        tr: dict[str, list] = {k: [] for k in (
-            "time_s", "x_m", "y_m", "z_m", "yaw_deg", "pitch_deg", "shoulder_deg", "elbow_deg",
-            "shoulder_xyz_m", "elbow_xyz_m", "tip_xyz_m", "tip_contact", "phase")}
-        reached = cmd.copy()
-        step_count = [0]
-        phase_name = ["rest"]
-
-        def rec(k):
-            step_count[0] += 1
-            i = step_count[0]
-            if i % every == 0:
-                a, g = ph.read_imu()
-                acc.append(a)
-                gyr.append(g)
-            if self.trace and i % tr_every == 0:
-                self._trace_row(tr, t0, phase_name[0])
-
-        for name, target, dur in self.gait.phases(ph.home_deg, cmd, ph.servo_speed_dps):
-            phase_name[0] = name
-            ph.set_targets_deg(target)
-            ph.advance(dur, rec)
-            if name == "sweep":
-                reached = ph.servo_deg()  # the commanded pose, as far as the servos got
-        # hold home until the IMU (as the robot reads it) says it is still, as the Pi does
-        a_meas: list[np.ndarray] = []
-        g_meas: list[np.ndarray] = []
-
-        def measured() -> tuple[np.ndarray, np.ndarray]:
-            done = sum(len(x) for x in a_meas)
-            if len(acc) > done:
-                am, gm = self.imu.measure(np.reshape(acc[done:], (-1, 3)),
-                                          np.reshape(gyr[done:], (-1, 3)))
-                a_meas.append(am)
-                g_meas.append(gm)
-            return np.concatenate(a_meas), np.concatenate(g_meas)
-
+        body = _SimBody(self)
         rule = StillRule.for_imu(self.imu.config, window_s=self.gait.rest_end_s)
-        still = self.gait.wait_still(
-            lambda: rule.stroke_is_still(*measured(), fs, self.gait.rest_start_s),
-            lambda dt: ph.advance(dt, rec))
-        a_all, g_all = measured()
-        if still:
-            est = estimate_stroke(a_all, g_all, fs, self.gait.rest_start_s,
-                                  self.gait.rest_end_s, method=self.estimator)
-        else:  # still moving after max_settle_s: the zero-velocity update cannot hold
-            est = Estimate(NAN, NAN, NAN)
-        x1, y1, yaw1 = ph.chassis_pose()
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        dxw, dyw = x1 - x0, y1 - y0
-        dpsi = math.remainder(yaw1 - yaw0, 2 * math.pi)
-        return Outcome(
-            angles_deg=reached,
-            dx_cm=est.dx_cm, dy_cm=est.dy_cm, dheading_deg=est.dheading_deg,
-            true_dx_cm=100 * (c * dxw + s * dyw), true_dy_cm=100 * (-s * dxw + c * dyw),
-            true_dheading_deg=math.degrees(dpsi),
-            duration_s=float(ph.data.time) - t0,
-            trace=tr if self.trace else None,
-        )
+        out = gaits.perform_stroke(self.gait, body, cmd, rule, method=self.estimator,
+                                   imu_position_m=imu_position_m(ph))
+        out.trace = body.tr if self.trace else None
+        return out
 
     def _trace_row(self, tr, t0, phase) -> None:
         ph = self.physics
@@ -194,3 +136,79 @@ class SimRobot:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def imu_position_m(physics) -> np.ndarray:
+    """The IMU's position from the chassis origin in the sensor's axes, m: the model's
+    ``imu`` site (``assets/onearm.xml``), the one place it is written down."""
+    m = physics.model
+    sid = m.site("imu").id
+    w, x, y, z = (float(c) for c in m.site_quat[sid])  # site axes in chassis axes
+    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return rot.T @ np.asarray(m.site_pos[sid], dtype=float)
+
+
+class _SimBody:
+    """The simulator as a :class:`onearm.robots.stroke.StrokeBody`: servo targets held in
+    physics time, the true IMU values read every ``1 / sample_hz`` and measured through the
+    MPU6050 model as the stillness checks ask for them, a 50 Hz trace."""
+
+    def __init__(self, robot: SimRobot):
+        self.robot, self.ph = robot, robot.physics
+        ph = self.ph
+        self.home_deg = ph.home_deg
+        self.speed_dps = ph.servo_speed_dps
+        self.every = max(1, int(round(1.0 / (robot.imu.config.sample_hz * ph.dt))))
+        self.sample_hz = 1.0 / (self.every * ph.dt)
+        self.tr_every = max(1, int(round(1.0 / (TRACE_HZ * ph.dt))))
+        self.acc: list[np.ndarray] = []
+        self.gyr: list[np.ndarray] = []
+        self.a_meas: list[np.ndarray] = []
+        self.g_meas: list[np.ndarray] = []
+        self.tr: dict[str, list] = {k: [] for k in (
+            "time_s", "x_m", "y_m", "z_m", "yaw_deg", "pitch_deg", "shoulder_deg",
+            "elbow_deg", "shoulder_xyz_m", "elbow_xyz_m", "tip_xyz_m", "tip_contact", "phase")}
+        self.steps, self.phase, self.t0 = 0, "rest", 0.0
+
+    def begin(self) -> None:
+        self.ph.set_targets_deg(self.ph.home_deg)
+        self.t0 = float(self.ph.data.time)
+
+    def _rec(self, k) -> None:
+        self.steps += 1
+        if self.steps % self.every == 0:
+            a, g = self.ph.read_imu()
+            self.acc.append(a)
+            self.gyr.append(g)
+        if self.robot.trace and self.steps % self.tr_every == 0:
+            self.robot._trace_row(self.tr, self.t0, self.phase)
+
+    def hold_pose(self, phase: str, target_deg, duration_s: float) -> None:
+        self.phase = phase
+        self.ph.set_targets_deg(target_deg)
+        self.ph.advance(duration_s, self._rec)
+
+    def record(self) -> tuple[np.ndarray, np.ndarray]:
+        done = sum(len(x) for x in self.a_meas)
+        if len(self.acc) > done:  # measure only the new samples: the noise draws in order
+            am, gm = self.robot.imu.measure(np.reshape(self.acc[done:], (-1, 3)),
+                                            np.reshape(self.gyr[done:], (-1, 3)))
+            self.a_meas.append(am)
+            self.g_meas.append(gm)
+        if not self.a_meas:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.concatenate(self.a_meas), np.concatenate(self.g_meas)
+
+    def servo_deg(self) -> np.ndarray:
+        return self.ph.servo_deg()
+
+    def end(self) -> None:
+        pass
+
+    def elapsed_s(self) -> float:
+        return float(self.ph.data.time) - self.t0
+
+    def truth(self) -> tuple[float, float, float]:
+        return self.ph.chassis_pose()
