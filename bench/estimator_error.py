@@ -10,8 +10,8 @@ origin's motion (dx, dy in cm along the start heading, heading change in degrees
     python bench/estimator_error.py [--strokes 200] [--seeds 0 1 2]
 
 Prints a markdown table: median and p90 of |error| and the mean signed error (bias) per
-quantity, over all strokes and over the "good" ones (true dx > 2 cm), and the ratio of
-emulated to simulated p90. Unmeasurable strokes (NaN: not still in time) are counted and
+quantity, over all strokes and over the "good" ones (true dx > 2 cm), and the ratios of
+emulated to simulated median and p90. Unmeasurable strokes (NaN: not still in time) are counted and
 left out of the statistics.
 """
 
@@ -72,21 +72,23 @@ def main() -> None:
           "|estimate - truth|: median / p90, and the mean signed error (bias)\n")
     print("| robot | strokes | n | unmeasurable | dx cm | dy cm | dheading deg |")
     print("|---|---|---:|---:|---|---|---|")
-    p90 = {}
+    p90, med = {}, {}
     for subset in ("all", "good"):
         for name, E in res.items():
             m = np.ones(n, bool) if subset == "all" else E["true_dx_cm"] > 2
             cells = []
             for k in KEYS:
-                med, p, bias = stats(E[k][m])
-                p90[name, subset, k] = p
-                cells.append(f"{med:.3f} / {p:.3f} / {bias:+.3f}")
+                md, p, bias = stats(E[k][m])
+                p90[name, subset, k], med[name, subset, k] = p, md
+                cells.append(f"{md:.3f} / {p:.3f} / {bias:+.3f}")
             nan = int(np.isnan(E["dx_cm"][m]).sum())
             print(f"| {name} | {subset} | {int(m.sum())} | {nan} | " + " | ".join(cells) + " |")
-    print("\n| strokes | p90 ratio emulated / simulator: dx | dy | dheading |")
-    print("|---|---:|---:|---:|")
+    print("\n| strokes | ratio emulated / simulator, median: dx | dy | dheading "
+          "| p90: dx | dy | dheading |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for subset in ("all", "good"):
-        r = [p90["emulated Pi", subset, k] / p90["simulator", subset, k] for k in KEYS]
+        r = [d["emulated Pi", subset, k] / d["simulator", subset, k]
+             for d in (med, p90) for k in KEYS]
         print(f"| {subset} | " + " | ".join(f"{x:.2f}" for x in r) + " |")
 
 

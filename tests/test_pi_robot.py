@@ -143,6 +143,26 @@ def test_safe_run_closes_on_normal_exit_and_exceptions(tmp_path):
         robot.perform([90, 90])
 
 
+def test_imu_position_comes_from_the_config(tmp_path):
+    import tomllib
+
+    data = tomllib.loads(EXAMPLE.read_text())
+    data["imu"]["position_m"] = [-0.015, 0.0, 0.048]
+    tree, bus, clock = FakePWMTree(tmp_path), FakeMPU6050Bus(at_rest()), EmulatedClock()
+    clock.listeners += [tree.service, bus.advance_to]
+    robot = PiRobot.from_config(data, bus=bus, pwm_root=tree.root, clock=clock)
+    assert robot.imu_position_m.tolist() == [-0.015, 0.0, 0.048]
+    robot.close()
+    for bad in ([0.1, 0.2], "behind", [0.0, 5.0, 0.0]):
+        data["imu"]["position_m"] = bad
+        fresh = FakePWMTree(tmp_path / "fresh")
+        with pytest.raises(BadInput, match="position_m"):
+            PiRobot.from_config(data, bus=FakeMPU6050Bus(at_rest()), pwm_root=fresh.root,
+                                clock=clock)
+        fresh.service()
+        assert not fresh.exported(0) and not fresh.exported(1)  # no device touched
+
+
 def test_pi_modules_import_without_mujoco():
     code = ("import sys; sys.modules['mujoco'] = None\n"
             "import onearm.robots.pi.robot, onearm.hardware.fakes, onearm.hardware.check, "
@@ -174,6 +194,16 @@ def test_emulated_stroke_matches_the_simulator():
         assert a.true_dx_cm == pytest.approx(b.true_dx_cm, abs=0.05)
         assert a.true_dheading_deg == pytest.approx(b.true_dheading_deg, abs=0.1)
         assert abs(a.dx_cm - a.true_dx_cm) < 2.0  # the IMU estimate through the FIFO
+    robot.close()
+
+
+def test_emulated_imu_position_is_the_models_imu_site():
+    from onearm.robots.sim.physics import SimPhysics
+
+    robot = emulated_pi_robot(seed=0)
+    m = SimPhysics().model
+    assert robot.imu_position_m == pytest.approx(m.site_pos[m.site("imu").id])
+    assert robot.imu_position_m[0] < 0  # behind the chassis origin
     robot.close()
 
 

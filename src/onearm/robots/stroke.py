@@ -161,7 +161,7 @@ def perform_stroke(gait: Stroke, body: StrokeBody, cmd_deg, rule: StillRule, *,
     home = np.asarray(body.home_deg, dtype=float)
 
     def still() -> bool:
-        ok = rule.stroke_is_still(*body.record(), body.sample_hz, gait.rest_start_s)
+        ok = bool(rule.stroke_is_still(*body.record(), body.sample_hz, gait.rest_start_s))
         if log is not None:
             log.append(("still?", ok))
         return ok

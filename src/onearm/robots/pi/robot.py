@@ -1,10 +1,12 @@
 """The real robot on a Raspberry Pi: two servos on PWM outputs and an MPU6050 on I2C.
 
-:class:`PiRobot` performs the same stroke as the simulator (:class:`onearm.robots.stroke.Stroke`:
-rest, the poses towards the command and back home, settle), records the IMU through its FIFO at an even
-rate during the whole stroke (rest segments at both ends included), and measures the
-stroke with the shared estimator :func:`onearm.sensing.estimate.estimate_stroke`. On the real
-robot the ``true_*`` fields of the Outcome are NaN.
+:class:`PiRobot` performs the same stroke as the simulator, through the same driver
+(:func:`onearm.robots.stroke.perform_stroke`: rest, the poses towards the command and back
+home, settle until still, the estimate or NaN); its part (:class:`_PiBody`) is to move the
+servos, record the IMU through its FIFO at an even rate during the whole stroke (rest
+segments at both ends included) and say where the servos are. The estimate is of the
+chassis origin's motion, the IMU's lever arm from ``[imu] position_m``. On the real robot
+the ``true_*`` fields of the Outcome are NaN.
 
 Safety: any exception during a stroke (a lost IMU, a bus fault, Ctrl-C) moves the servos
 to rest and releases them before it propagates; :meth:`PiRobot.close` does the same and
@@ -98,6 +100,7 @@ class PiRobot:
         cfgs = servo_configs_from(data)
         pwm = dict(data.get("pwm", {}))
         imu_cfg = dict(data.get("imu", {}))
+        position = _position(imu_cfg.get("position_m", (0.0, 0.0, 0.0)))  # before any device
         closers: list[Callable[[], None]] = []
         if bus is None:
             smbus2 = require("smbus2", "pi")
@@ -125,7 +128,7 @@ class PiRobot:
                 c()
 
         return cls(servos, imu, clock, gait=make_gait(data), on_close=close_all,
-                   imu_position_m=imu_cfg.get("position_m", (0.0, 0.0, 0.0)))
+                   imu_position_m=position)
 
     # --- the stroke ------------------------------------------------------------------
 
