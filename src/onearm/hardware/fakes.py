@@ -268,7 +268,7 @@ def dlpf_design(bandwidth_hz: float, delay_s: float, rate_hz: float
 
     def section(zeta: float) -> tuple[float, float, float]:
         lo, hi = 2 * math.pi * bandwidth_hz * 0.05, 0.99 * math.pi / t
-        for _ in range(100):  # the bandwidth grows with w0
+        for _ in range(60):  # the bandwidth grows with w0
             mid = 0.5 * (lo + hi)
             if _gain(*_poles(zeta, mid, t), bandwidth_hz, t) < 1 / math.sqrt(2):
                 lo = mid
@@ -280,7 +280,7 @@ def dlpf_design(bandwidth_hz: float, delay_s: float, rate_hz: float
     want = delay_s * rate_hz
     m = max(0, math.ceil(want - section(1 / math.sqrt(2))[2] - 1e-9))
     lo, hi = 0.02, 1 / math.sqrt(2)
-    for _ in range(100):  # the delay grows with the damping up to 0.707
+    for _ in range(60):  # the delay grows with the damping up to 0.707
         mid = 0.5 * (lo + hi)
         if section(mid)[2] < want - m:
             lo = mid
@@ -391,7 +391,7 @@ class FakeMPU6050Bus:
     def _restart(self, t_s: float) -> None:
         """Ticks from ``t_s`` at the rate of the current CONFIG, the filter unsettled."""
         self._tick0_t, self._tick = t_s, 0
-        self._dlpf = None  # (per-channel m, b0, a1, a2, delay lines, y1, y2), lazily
+        self._dlpf = None  # the filter (see _design) and its state, made at the next tick
 
     @property
     def asleep(self) -> bool:
@@ -432,43 +432,49 @@ class FakeMPU6050Bus:
             self._tick += 1
         self.t = max(self.t, t_s)
 
-    def _design(self, rate: float):
+    def _design(self, rate: float) -> dict:
+        """The filter of the current DLPF_CFG: per channel (accel x, y, z, gyro x, y, z)
+        the pure delay and the section's coefficients (plain floats: it runs every tick)."""
         (abw, adl), (gbw, gdl, _) = DLPF_TABLE[self.dlpf_cfg]
         a = dlpf_design(abw, adl * 1e-3, ACCEL_RATE_HZ)
         g = dlpf_design(gbw, gdl * 1e-3, rate)
-        coef = np.array([a[1:]] * 3 + [g[1:]] * 3)  # (6, 3): b0, a1, a2 per channel
-        return (a[0], g[0]), coef
+        return {"m": (a[0], g[0]), "coef": [a[1:]] * 3 + [g[1:]] * 3,
+                "accel_every": max(1, int(round(rate / ACCEL_RATE_HZ))),
+                "sig": [self.accel_density * math.sqrt(ACCEL_RATE_HZ / 2)] * 3
+                + [self.gyro_density * math.sqrt(rate / 2)] * 3}
 
-    def _filter(self, ts: float, rate: float) -> np.ndarray:
+    def _filter(self, ts: float, rate: float) -> list[float]:
         """One internal tick: read the source, step the DLPF; the 6 filtered values."""
         a, g = self.source(ts)
-        u = np.concatenate([np.asarray(a, float), np.asarray(g, float) + self.gyro_bias])
-        accel_tick = self._tick % max(1, int(round(rate / ACCEL_RATE_HZ))) == 0
-        if self.accel_density or self.gyro_density:
-            sig = np.repeat([self.accel_density * math.sqrt(ACCEL_RATE_HZ / 2),
-                             self.gyro_density * math.sqrt(rate / 2)], 3)
-            u = u + sig * self.rng.standard_normal(6)
-        if self._dlpf is None:
-            (ma, mg), coef = self._design(rate)
-            self._dlpf = {"coef": coef, "lines": [deque([u[:3]] * (ma + 1), maxlen=ma + 1),
-                                                  deque([u[3:]] * (mg + 1), maxlen=mg + 1)],
-                          "y1": u.copy(), "y2": u.copy()}
+        u = [float(v) for v in a] + [float(v) + b for v, b in zip(g, self.gyro_bias.tolist())]
         f = self._dlpf
-        lines = f["lines"]
+        if f is None:
+            f = self._dlpf = self._design(rate)
+        if self.accel_density or self.gyro_density:
+            u = [v + s * n for v, s, n in zip(u, f["sig"], self.rng.standard_normal(6))]
+        if "y1" not in f:  # settled on the first value read
+            ma, mg = f["m"]
+            f["lines"] = (deque([u[:3]] * (ma + 1), maxlen=ma + 1),
+                          deque([u[3:]] * (mg + 1), maxlen=mg + 1))
+            f["y1"], f["y2"] = list(u), list(u)
+        accel_tick = self._tick % f["accel_every"] == 0
+        la, lg = f["lines"]
         if accel_tick:
-            lines[0].append(u[:3])
-        lines[1].append(u[3:])
-        x = np.concatenate([lines[0][0], lines[1][0]])  # the inputs m ticks ago
-        b0, a1, a2 = f["coef"].T
-        y = b0 * x - a1 * f["y1"] - a2 * f["y2"]
+            la.append(u[:3])
+        lg.append(u[3:])
+        x = la[0] + lg[0]  # the inputs m ticks ago
+        y1, y2 = f["y1"], f["y2"]
+        y = [b0 * xi - a1 * p1 - a2 * p2
+             for (b0, a1, a2), xi, p1, p2 in zip(f["coef"], x, y1, y2)]
         if not accel_tick:  # the accelerometer holds its last output between its ticks
-            y[:3] = f["y1"][:3]
-            f["y2"][3:], f["y1"][3:] = f["y1"][3:], y[3:]
+            y[:3] = y1[:3]
+            f["y2"], f["y1"] = y2[:3] + y1[3:], y1[:3] + y[3:]
         else:
-            f["y2"], f["y1"] = f["y1"], y
+            f["y2"], f["y1"] = y1, y
         return y
 
-    def _encode(self, y: np.ndarray) -> bytes:
+    def _encode(self, y: list[float]) -> bytes:
+        y = np.asarray(y)
         a = y[:3] + self.accel_noise * self.rng.standard_normal(3)
         g = y[3:] + self.gyro_noise * self.rng.standard_normal(3)
         sa = _ACCEL_LSB_PER_G[(self.regs[0x1C] >> 3) & 3] / G
@@ -478,7 +484,7 @@ class FakeMPU6050Bus:
         words = np.clip(np.round(np.nan_to_num(words)), -32768, 32767).astype(">i2")
         return words.tobytes()
 
-    def _sample(self, y: np.ndarray) -> None:
+    def _sample(self, y: list[float]) -> None:
         raw = self._encode(y)
         self.regs[0x3B:0x49] = raw
         self.regs[0x3A] |= 0x01  # DATA_RDY
