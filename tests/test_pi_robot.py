@@ -205,6 +205,8 @@ def test_emulated_imu_position_is_the_models_imu_site():
     assert robot.imu_position_m == pytest.approx(m.site_pos[m.site("imu").id])
     assert robot.imu_position_m[0] < 0  # behind the chassis origin
     robot.close()
+    with pytest.raises(BadInput, match="position_m"):  # before any fake device exists
+        emulated_pi_robot(seed=0, config={"imu": {"position_m": [0.0, 0.0]}})
 
 
 def test_emulated_lost_imu_is_a_safe_stop(tmp_path):

@@ -15,7 +15,7 @@ from onearm.hardware.fakes import (
 from onearm.hardware.servo import Servo, servo_configs_from
 from onearm.robots.base import NAN
 from onearm.robots.pi.build import _load, make_gait, make_imu, make_outputs
-from onearm.robots.pi.robot import PiRobot
+from onearm.robots.pi.robot import PiRobot, _position
 from onearm.sensing.mpu6050_model import MPU6050Model
 from onearm.sensing.mpu6050_spec import G, MPU6050Config
 
@@ -101,6 +101,8 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
     cfgs = servo_configs_from(data)
     imu_cfg = {k: v for k, v in data.get("imu", {}).items() if k != "bus"}
     rate = float(imu_cfg.get("sample_rate_hz", 200.0))
+    # the lever arm the estimator corrects for: the config's, else the model's imu site
+    position = _position(imu_cfg.get("position_m", imu_position_m(physics)))
     rng = np.random.default_rng(seed)
     model = MPU6050Model(rng, MPU6050Config(sample_hz=rate))
     tree = FakePWMTree(pwm_root)
@@ -128,10 +130,8 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
         tree.service(clock.now())  # record the final (released) pulses
         tree.cleanup()
 
-    # the lever arm the estimator corrects for: the config's, else the model's imu site
     robot = cls(servos, imu, clock, gait=make_gait(data), truth=world.pose,
-                on_close=close_all,
-                imu_position_m=imu_cfg.get("position_m", imu_position_m(physics)))
+                on_close=close_all, imu_position_m=position)
     robot.devices = {"tree": tree, "bus": bus, "world": world, "clock": clock}
     return robot
 
