@@ -248,46 +248,61 @@ def _gain(a1: float, a2: float, f_hz: float, t: float) -> float:
 
 @functools.lru_cache(maxsize=None)
 def dlpf_design(bandwidth_hz: float, delay_s: float, rate_hz: float
-                ) -> tuple[int, float, float, float]:
+                ) -> tuple[int, float, float, float, float]:
     """A causal filter at ``rate_hz`` with the datasheet's -3 dB ``bandwidth_hz`` and
-    ``delay_s``: ``y[k] = b0 u[k - m] - a1 y[k-1] - a2 y[k-2]``; returns ``(m, b0, a1, a2)``.
+    ``delay_s``; returns ``(m, frac, b0, a1, a2)`` of
+    ``x[k] = (1 - frac) u[k - m] + frac u[k - m - 1]``, ``y[k] = b0 x[k] - a1 y[k-1] - a2 y[k-2]``.
 
     The datasheet gives each DLPF setting's bandwidth and delay, not the filter. The fake
-    uses a pure delay of ``m`` whole samples and a unit-DC-gain two-pole section, and
-    takes "delay" as the group delay at DC (the centroid of the impulse response: a step
-    through the filter lags the step by exactly that area). The section's damping and
-    frequency are solved (bisection) so that both figures are met; ``m`` is the fewest
-    whole samples that leave the section at most critically-Butterworth damped (0.707).
-    The slow rows (10 and 5 Hz with 13-19 ms) need a damping below 0.707, i.e. a response
-    that overshoots a little: a non-resonant low-pass of that bandwidth lags more. A zero
-    delay (accelerometer, DLPF off) is no filter: ``(0, 1, 0, 0)``.
+    uses a pure delay (``m`` whole samples and a linearly interpolated ``frac``) and a
+    unit-DC-gain two-pole section, and takes "delay" as the group delay at DC (the
+    centroid of the impulse response: a step through the filter lags the step by exactly
+    that area). Where the table's delay is at least a Butterworth section's (damping
+    0.707) of that bandwidth, the section is Butterworth and the pure delay makes up the
+    rest (its frequency solved, by bisection, for the bandwidth of the whole); where it is
+    less (the 21, 10 and 5 Hz rows: 8.5-19 ms) there is no pure delay and the damping is
+    solved for the delay, below 0.707: a response that overshoots, since a non-resonant
+    low-pass of that bandwidth would lag more. A zero delay (accelerometer, DLPF off) is
+    no filter: ``(0, 0, 1, 0, 0)``.
     """
     if delay_s <= 0:
-        return 0, 1.0, 0.0, 0.0
+        return 0, 0.0, 1.0, 0.0, 0.0
     t = 1.0 / rate_hz
+    butterworth = 1 / math.sqrt(2)
 
-    def section(zeta: float) -> tuple[float, float, float]:
+    def section(zeta: float, frac: float = 0.0) -> tuple[float, float, float]:
+        """The section of damping ``zeta`` whose -3 dB point, behind the interpolation
+        ``frac``, is the bandwidth: ``(a1, a2, DC group delay in samples)``."""
+        w = 2 * math.pi * bandwidth_hz * t
+        interp = abs(complex(1 - frac + frac * math.cos(w), -frac * math.sin(w)))
         lo, hi = 2 * math.pi * bandwidth_hz * 0.05, 0.99 * math.pi / t
         for _ in range(60):  # the bandwidth grows with w0
             mid = 0.5 * (lo + hi)
-            if _gain(*_poles(zeta, mid, t), bandwidth_hz, t) < 1 / math.sqrt(2):
+            if _gain(*_poles(zeta, mid, t), bandwidth_hz, t) * interp < 1 / math.sqrt(2):
                 lo = mid
             else:
                 hi = mid
         a1, a2 = _poles(zeta, 0.5 * (lo + hi), t)
-        return a1, a2, -(a1 + 2 * a2) / (1 + a1 + a2)  # DC group delay, samples
+        return a1, a2, -(a1 + 2 * a2) / (1 + a1 + a2)
 
     want = delay_s * rate_hz
-    m = max(0, math.ceil(want - section(1 / math.sqrt(2))[2] - 1e-9))
-    lo, hi = 0.02, 1 / math.sqrt(2)
+    a1, a2, tau = section(butterworth)
+    if want >= tau:
+        m, frac = 0, 0.0
+        for _ in range(30):  # the interpolation and the section's frequency, together
+            rest = want - tau
+            m, frac = int(math.floor(rest)), rest - math.floor(rest)
+            a1, a2, tau = section(butterworth, frac)
+        return m, want - m - tau, 1 + a1 + a2, a1, a2
+    lo, hi = 0.02, butterworth
     for _ in range(60):  # the delay grows with the damping up to 0.707
         mid = 0.5 * (lo + hi)
-        if section(mid)[2] < want - m:
+        if section(mid)[2] < want:
             lo = mid
         else:
             hi = mid
     a1, a2, _ = section(0.5 * (lo + hi))
-    return m, 1 + a1 + a2, a1, a2
+    return 0, 0.0, 1 + a1 + a2, a1, a2
 
 
 def at_rest(accel_mps2=(0.0, 0.0, G), gyro_rads=(0.0, 0.0, 0.0)) -> SampleSource:
@@ -438,7 +453,8 @@ class FakeMPU6050Bus:
         (abw, adl), (gbw, gdl, _) = DLPF_TABLE[self.dlpf_cfg]
         a = dlpf_design(abw, adl * 1e-3, ACCEL_RATE_HZ)
         g = dlpf_design(gbw, gdl * 1e-3, rate)
-        return {"m": (a[0], g[0]), "coef": [a[1:]] * 3 + [g[1:]] * 3,
+        return {"m": (a[0], g[0]), "frac": [a[1]] * 3 + [g[1]] * 3,
+                "coef": [a[2:]] * 3 + [g[2:]] * 3,
                 "accel_every": max(1, int(round(rate / ACCEL_RATE_HZ))),
                 "sig": [self.accel_density * math.sqrt(ACCEL_RATE_HZ / 2)] * 3
                 + [self.gyro_density * math.sqrt(rate / 2)] * 3}
@@ -454,15 +470,17 @@ class FakeMPU6050Bus:
             u = [v + s * n for v, s, n in zip(u, f["sig"], self.rng.standard_normal(6))]
         if "y1" not in f:  # settled on the first value read
             ma, mg = f["m"]
-            f["lines"] = (deque([u[:3]] * (ma + 1), maxlen=ma + 1),
-                          deque([u[3:]] * (mg + 1), maxlen=mg + 1))
+            f["lines"] = (deque([u[:3]] * (ma + 2), maxlen=ma + 2),
+                          deque([u[3:]] * (mg + 2), maxlen=mg + 2))
             f["y1"], f["y2"] = list(u), list(u)
         accel_tick = self._tick % f["accel_every"] == 0
         la, lg = f["lines"]
         if accel_tick:
             la.append(u[:3])
         lg.append(u[3:])
-        x = la[0] + lg[0]  # the inputs m ticks ago
+        # the inputs m (and m + 1) ticks ago, interpolated by frac
+        x = [(1 - fr) * u0 + fr * u1
+             for fr, u0, u1 in zip(f["frac"], la[1] + lg[1], la[0] + lg[0])]
         y1, y2 = f["y1"], f["y2"]
         y = [b0 * xi - a1 * p1 - a2 * p2
              for (b0, a1, a2), xi, p1, p2 in zip(f["coef"], x, y1, y2)]
