@@ -15,13 +15,14 @@ from onearm.sensing.still import StillRule
 
 
 class ScriptedBody:
-    """A body whose IMU is still except while ``moving(t)``; it moves 1 cm forward per
-    stroke in its truth and its servos arrive at ``lag`` of each target."""
+    """A body whose IMU is still except while ``moving(t)`` (t from the stroke's start);
+    its truth moves 1 cm forward per sweep and its servos stop 0.5 deg short of each
+    target."""
 
     def __init__(self, moving=lambda t: False, hz=200.0, truth=True):
         self.home_deg, self.speed_dps, self.sample_hz = np.array([60.0, 90.0]), 600.0, hz
         self.moving, self.has_truth = moving, truth
-        self.t, self.n, self.angles = 0.0, 0, self.home_deg.copy()
+        self.t, self.angles = 0.0, self.home_deg.copy()
         self.rng = np.random.default_rng(0)
         self.acc, self.gyr, self.phases, self.ended, self.x = [], [], [], False, 0.0
 
