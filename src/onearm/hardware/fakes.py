@@ -467,7 +467,7 @@ class FakeMPU6050Bus:
         if f is None:
             f = self._dlpf = self._design(rate)
         if self.accel_density or self.gyro_density:
-            u = [v + s * n for v, s, n in zip(u, f["sig"], self.rng.standard_normal(6))]
+            u = [v + s * n for v, s, n in zip(u, f["sig"], self.rng.standard_normal(6).tolist())]
         if "y1" not in f:  # settled on the first value read
             ma, mg = f["m"]
             f["lines"] = (deque([u[:3]] * (ma + 2), maxlen=ma + 2),
