@@ -188,12 +188,14 @@ def test_emulated_stroke_matches_the_simulator():
 
     robot = emulated_pi_robot(seed=0)
     sim = SimRobot(seed=0, trace=False)
-    for cmd in ([60, 120], [30, 150]):
+    for cmd in ([60, 120], [30, 150], [150, 165]):
         a, b = robot.perform(cmd), sim.perform(cmd)
         # same stroke, same physics: the same true motion through pulses and bytes
         assert a.true_dx_cm == pytest.approx(b.true_dx_cm, abs=0.05)
         assert a.true_dheading_deg == pytest.approx(b.true_dheading_deg, abs=0.1)
-        assert abs(a.dx_cm - a.true_dx_cm) < 2.0  # the IMU estimate through the FIFO
+        # the IMU estimate through the DLPF and the FIFO, as close as the simulator's
+        # (< 0.3 cm on the best stroke, 150/165, there too)
+        assert abs(a.dx_cm - a.true_dx_cm) < 0.3 and abs(a.dy_cm - a.true_dy_cm) < 0.3
     robot.close()
 
 
