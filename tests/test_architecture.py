@@ -10,7 +10,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "onearm"
 ALLOWED = {
     "errors": set(), "stopping": set(),
     "sensing": {"errors"},
-    "robots": {"errors"},
+    "robots": {"errors", "sensing"},  # the stroke driver estimates each stroke
     "robots.sim": {"errors", "robots", "sensing"},
     "hardware": {"errors", "sensing", "learner"},  # learner: runlog's atomic writes only
     "robots.pi": {"errors", "stopping", "config", "hardware", "robots", "sensing",

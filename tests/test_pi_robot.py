@@ -143,6 +143,26 @@ def test_safe_run_closes_on_normal_exit_and_exceptions(tmp_path):
         robot.perform([90, 90])
 
 
+def test_imu_position_comes_from_the_config(tmp_path):
+    import tomllib
+
+    data = tomllib.loads(EXAMPLE.read_text())
+    data["imu"]["position_m"] = [-0.015, 0.0, 0.048]
+    tree, bus, clock = FakePWMTree(tmp_path), FakeMPU6050Bus(at_rest()), EmulatedClock()
+    clock.listeners += [tree.service, bus.advance_to]
+    robot = PiRobot.from_config(data, bus=bus, pwm_root=tree.root, clock=clock)
+    assert robot.imu_position_m.tolist() == [-0.015, 0.0, 0.048]
+    robot.close()
+    for bad in ([0.1, 0.2], "behind", [0.0, 5.0, 0.0]):
+        data["imu"]["position_m"] = bad
+        fresh = FakePWMTree(tmp_path / "fresh")
+        with pytest.raises(BadInput, match="position_m"):
+            PiRobot.from_config(data, bus=FakeMPU6050Bus(at_rest()), pwm_root=fresh.root,
+                                clock=clock)
+        fresh.service()
+        assert not fresh.exported(0) and not fresh.exported(1)  # no device touched
+
+
 def test_pi_modules_import_without_mujoco():
     code = ("import sys; sys.modules['mujoco'] = None\n"
             "import onearm.robots.pi.robot, onearm.hardware.fakes, onearm.hardware.check, "
@@ -170,16 +190,30 @@ def test_emulated_stroke_matches_the_simulator():
 
     robot = emulated_pi_robot(seed=0)
     sim = SimRobot(seed=0, trace=False)
-    for cmd in ([60, 120], [30, 150]):
+    for cmd in ([60, 120], [30, 150], [150, 165]):
         a, b = robot.perform(cmd), sim.perform(cmd)
         # same stroke, same physics: the same true motion through pulses and bytes
         assert a.true_dx_cm == pytest.approx(b.true_dx_cm, abs=0.05)
         assert a.true_dheading_deg == pytest.approx(b.true_dheading_deg, abs=0.1)
-        assert abs(a.dx_cm - a.true_dx_cm) < 2.0  # the IMU estimate through the FIFO
+        # the IMU estimate through the DLPF and the FIFO, as close as the simulator's
+        # (< 0.3 cm on the best stroke, 150/165, there too)
+        assert abs(a.dx_cm - a.true_dx_cm) < 0.3 and abs(a.dy_cm - a.true_dy_cm) < 0.3
     robot.close()
 
 
 @sim
+def test_emulated_imu_position_is_the_models_imu_site():
+    from onearm.robots.sim.physics import SimPhysics
+
+    robot = emulated_pi_robot(seed=0)
+    m = SimPhysics().model
+    assert robot.imu_position_m == pytest.approx(m.site_pos[m.site("imu").id])
+    assert robot.imu_position_m[0] < 0  # behind the chassis origin
+    robot.close()
+    with pytest.raises(BadInput, match="position_m"):  # before any fake device exists
+        emulated_pi_robot(seed=0, config={"imu": {"position_m": [0.0, 0.0]}})
+
+
 def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
     robot = emulated_pi_robot(seed=1, pwm_root=tmp_path)
     tree, bus, clock = (robot.devices[k] for k in ("tree", "bus", "clock"))

@@ -76,6 +76,10 @@ class ImuConfig:
         sample_rate_hz: FIFO sample rate, Hz.
         retries: tries per I2C transfer.
         gyro_bias_rads: gyro bias from ``onearm calibrate``, rad/s, or None.
+        position_m: where the sensor sits, [x, y, z] in m from the chassis origin in the
+            sensor's axes (measure it on the robot); the estimator corrects the motion it
+            reports for this lever arm. None: no correction (the emulation then uses the
+            simulator model's ``imu`` site).
     """
 
     bus: int = 1
@@ -86,6 +90,7 @@ class ImuConfig:
     sample_rate_hz: float = 200.0
     retries: int = 6
     gyro_bias_rads: tuple[float, ...] | None = None
+    position_m: tuple[float, ...] | None = None
 
     def driver_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~onearm.hardware.mpu6050.MPU6050` (bus aside)."""
@@ -164,6 +169,10 @@ def _check_imu(r: "_Reader", imu: ImuConfig) -> None:
     if imu.gyro_bias_rads is not None and len(imu.gyro_bias_rads) != 3:
         r.fail("imu", "gyro_bias_rads", list(imu.gyro_bias_rads), "give three rates in rad/s "
                "(onearm calibrate writes them)")
+    p = imu.position_m
+    if p is not None and (len(p) != 3 or not all(math.isfinite(v) and abs(v) <= 1.0 for v in p)):
+        r.fail("imu", "position_m", list(p), "give [x, y, z], m from the chassis origin in the "
+               "sensor's axes, e.g. [-0.015, 0.0, 0.048]")
 
 
 class _Reader:

@@ -19,7 +19,7 @@ from onearm.robots.pi.build import make_imu, make_outputs
 from onearm.robots.pi.config import SERVOS, PwmConfig, load_robot_config
 from onearm.robots.pi.robot import PiRobot
 from onearm.sensing.mpu6050_model import MPU6050Model
-from onearm.sensing.mpu6050_spec import MPU6050Config
+from onearm.sensing.mpu6050_spec import G, MPU6050Config
 
 #: the emulated servos' true pulse map: 500 us at 0 deg, 2500 us at 180 deg
 EMULATED_PULSE_US = (500.0, 2500.0)
@@ -54,9 +54,12 @@ class EmulatedWorld:
         self.source.push(t, a + self.accel_bias, g)
 
     def __call__(self, t_s: float) -> None:
+        """Simulate up to the first physics step ending at or after ``t_s``: the sensor
+        ticking at ``t_s`` reads the step that holds it (a physics step's values belong to
+        the interval it ends, :class:`~onearm.hardware.fakes.StreamSource`)."""
         ph = self.physics
         ph.set_targets_deg(self.servo_targets_deg())
-        n = int(math.floor((t_s - self.t) / ph.dt + 1e-9))
+        n = int(math.ceil((t_s - self.t) / ph.dt - 1e-9))
         if n <= 0:
             return
 
@@ -78,12 +81,14 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
     Args:
         seed: seeds the sensor noise and bias of the fake MPU6050.
         config: pi TOML (path or dict); default: calibration matching the simulator
-            (500..2500 us over 0..180 deg, rest at the model's home pose).
+            (500..2500 us over 0..180 deg, rest at the model's home pose) and the IMU's
+            position (``[imu] position_m``) from the model's ``imu`` site.
         pwm_root: folder for the fake sysfs tree (a temporary one, removed on close,
             if None).
         bus_faults: ``bus_faults(fake_bus)`` called after set-up, to inject faults.
     """
     from onearm.robots.sim.physics import SimPhysics
+    from onearm.robots.sim.robot import imu_position_m
 
     physics = SimPhysics(xml_path)
     rc = load_robot_config(config, servos_required=False)
@@ -96,15 +101,19 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
                         max_speed_dps=physics.servo_speed_dps)
             for i in range(len(SERVOS))))
     cfgs = rc.servos
+    # the lever arm the estimator corrects for: the config's, else the model's imu site
+    position = (np.asarray(rc.imu.position_m) if rc.imu.position_m is not None
+                else imu_position_m(physics))
     rng = np.random.default_rng(seed)
     model = MPU6050Model(rng, MPU6050Config(sample_hz=rc.imu.sample_rate_hz))
     tree = FakePWMTree(pwm_root)
     source = StreamSource()
     world = EmulatedWorld(physics, tree, source, [c.channel for c in cfgs],
                           accel_bias_mps2=model.accel_bias_ms2)
+    c = model.config  # the chip's noise densities, filtered by its DLPF in the fake
     bus = FakeMPU6050Bus(source, address=rc.imu.address,
-                         accel_noise_mps2=model.accel_sigma_ms2,
-                         gyro_noise_rads=model.gyro_sigma_rads,
+                         accel_noise_density=c.accel_noise_ug_rthz * 1e-6 * G,
+                         gyro_noise_density=math.radians(c.gyro_noise_dps_rthz),
                          gyro_bias_rads=model.gyro_bias_rads, rng=rng)
     clock = EmulatedClock()
     # pins first (what the servos are told), then physics, then the sensor sampling it
@@ -122,7 +131,7 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
         tree.cleanup()
 
     robot = cls(servos, imu, clock, gait=rc.stroke, truth=world.pose,
-                on_close=close_all)
+                on_close=close_all, imu_position_m=position)
     robot.devices = {"tree": tree, "bus": bus, "world": world, "clock": clock}
     return robot
 
