@@ -73,3 +73,33 @@ def test_lm_and_other_robots_are_not_vectorized():
     assert not vectorizable("sim", "crawl", "gd", "constant")
     with pytest.raises(ValueError):
         run_group(2, [0], [0.5], [1.0], optimizer="lm")
+
+
+@pytest.mark.parametrize("optimizer,schedule", [("gd", "constant"), ("momentum", "exp"),
+                                                ("adam", "bold")])
+def test_random_input_mode_equals_learn_train(tmp_path, optimizer, schedule):
+    opts = dict(optimizer=optimizer, schedule=schedule, max_generations=MAX_G,
+                input_mode="random")
+    seeds, lrs = [3, 11, 3], [0.9, 0.2, 0.4]
+    res = run_group(4, seeds, lrs, TOLS, **opts)
+    for i, (seed, lr) in enumerate(zip(seeds, lrs)):
+        for j, tol in enumerate(TOLS):
+            r = train(RunConfig(hidden=4, seed=seed, lr=lr, tolerance=tol, **opts),
+                      tmp_path / f"{i}-{j}")
+            assert (STATUS[res.status[i, j]], res.generations[i, j]) == (r.status,
+                                                                        r.generations)
+            assert res.angles_deg[i, j].tolist() == r.angles_deg
+            assert res.error_deg[i, j].tolist() == r.error
+
+
+def test_random_input_mode_draws_a_new_input_every_generation(tmp_path):
+    from onearm.learner.runlog import read_rows
+
+    fixed = train(RunConfig(seed=1, max_generations=30), tmp_path / "f")
+    rand = train(RunConfig(seed=1, max_generations=30, input_mode="random"), tmp_path / "r")
+    xs_fixed = {r["input"] for r in read_rows(fixed.run_dir)}
+    xs = [float(r["input"]) for r in read_rows(rand.run_dir)]
+    assert len(xs_fixed) == 1 and len(set(xs)) == len(xs) > 1
+    assert all(0 <= v < 1 for v in xs)
+    # generation 1 is the same under both readings (the same first draw)
+    assert xs[0] == float(next(iter(xs_fixed)))

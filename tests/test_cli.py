@@ -58,6 +58,8 @@ BAD = [
     (["--optimizer", "sgdx"], "optimizer 'sgdx' is unknown"),
     (["--schedule", "wavy"], "schedule 'wavy' is unknown"),
     (["--angle-range", "wide"], "angle_range 'wide' is unknown"),
+    (["--input-mode", "noisy"], "input_mode 'noisy' is unknown"),
+    (["--input-mode", "random", "--input", "0.5"], "drop --input"),
 ]
 
 

@@ -185,3 +185,27 @@ def test_ray_sweep_equals_local_sweep(tmp_path, capsys):
     assert run(capsys, "sweep", *SMALL, "--out", tmp_path / "l", "--workers", "1",
                "--batch", "2")[0] == 0
     assert rows(tmp_path / "r")[SAME].equals(rows(tmp_path / "l")[SAME])
+
+
+def test_random_input_mode_sweep_equals_train(tmp_path, capsys):
+    from onearm.config import RunConfig
+    from onearm.learner.loop import train
+
+    code, _, _ = run(capsys, "sweep", "--hidden", "3", "--lr", "0.5,1.5", "--tolerance", "1",
+                     "--seeds", "2", "--max-generations", "150", "--input-mode", "random",
+                     "--out", tmp_path / "r", "--workers", "1")
+    assert code == 0
+    t = rows(tmp_path / "r")
+    assert (t["engine"] == "batched").all() and (t["input_mode"] == "random").all()
+    for _, row in t.iterrows():
+        r = train(RunConfig(hidden=3, lr=row["lr"], seed=int(row["seed"]), tolerance=1.0,
+                            max_generations=150, input_mode="random"),
+                  tmp_path / f"t{row['run']}")
+        assert (r.status, r.generations) == (row["status"], row["generations"])
+        assert r.error == [row["error1"], row["error2"]]
+
+
+def test_unknown_input_mode_is_exit_2(tmp_path, capsys):
+    code, _, err = run(capsys, "sweep", "--input-mode", "noisy", "--out", tmp_path / "u")
+    assert code == 2 and "input_mode 'noisy' is unknown" in err
+    assert not (tmp_path / "u").exists()

@@ -19,6 +19,7 @@ from onearm.learner.angles import PRESETS
 from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
 ROBOTS = ("kinematic", "sim", "pi")
+INPUT_MODES = ("fixed", "random")
 TASKS = ("target", "crawl", "turn")
 
 #: Defaults that differ by task, applied by :meth:`RunConfig.from_dict` (the CLI and TOML
@@ -94,6 +95,12 @@ class RunConfig:
     input_value: float | None = None
     """Value of the input neuron; ``None`` draws it uniformly in [0, 1) from the seeded
     generator once at the start (the paper: "a random input is generated")."""
+
+    input_mode: str = "fixed"
+    """The two readings of the paper's "a random input is generated": ``fixed`` (one
+    value for the whole run, drawn once in [0, 1) unless ``input_value`` gives it) or
+    ``random`` (a new value in [0, 1) drawn from the run's generator at the start of
+    every generation after the first; the flow chart's reading)."""
 
     required_dx_cm: float | None = 4.0
     """``crawl``: required forward displacement per stroke in cm, as the robot measures it;
@@ -174,6 +181,11 @@ class RunConfig:
             raise BadInput(f"probe_step {self.probe_step!r} is invalid: give a number in (0, 0.5)")
         if self.input_value is not None:
             _number("input_value", self.input_value, "--input 0.5")
+        _choice("input_mode", self.input_mode, INPUT_MODES)
+        if self.input_mode != "fixed" and self.input_value is not None:
+            raise BadInput(f"input_value {self.input_value!r} cannot be used with input_mode "
+                           f"{self.input_mode!r}, which draws the input every generation: "
+                           "drop --input or give --input-mode fixed")
         if self.required_dx_cm is not None:
             _number("required_dx_cm", self.required_dx_cm, "--distance 4")
         if (not isinstance(self.target, (list, tuple)) or len(self.target) != 2):

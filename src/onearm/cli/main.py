@@ -72,6 +72,8 @@ def _add_train(sub) -> None:
     p.add_argument("--angle-range", help="normalization preset: servo (0..180) or paper-tables")
     p.add_argument("--input", type=_number, dest="input_value",
                    help="value of the input neuron (default: random, seeded)")
+    p.add_argument("--input-mode", help="fixed (one input per run, default) or random (a new "
+                   "one every generation)")
     p.add_argument("--distance", type=_distance, dest="required_dx_cm",
                    help="crawl: required forward cm per stroke, or max (default 4)")
     p.add_argument("--heading-tolerance", type=_number, dest="heading_tolerance_deg",
@@ -123,9 +125,9 @@ COMMAND_MODULES: tuple[str, ...] = ("onearm.cli.hardware", "onearm.cli.sweep", "
 
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
                 "max_generations", "optimizer", "schedule", "decay", "angle_range",
-                "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
-                "init_network", "gradient", "probe_step", "explore_strokes", "robot_config",
-                "emulate")
+                "input_value", "input_mode", "required_dx_cm", "heading_tolerance_deg",
+                "turn_deg", "init_network", "gradient", "probe_step", "explore_strokes",
+                "robot_config", "emulate")
 
 
 def _config_from_args(args) -> Any:

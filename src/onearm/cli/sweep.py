@@ -31,7 +31,8 @@ def _settings_from_args(args) -> dict[str, Any]:
                 settings.pop("seed", None)
                 settings.pop("seeds", None)
             settings[flag] = v
-    for name in ("max_generations", "angle_range", "step_every", "momentum", "input_value"):
+    for name in ("max_generations", "angle_range", "step_every", "momentum", "input_value",
+                 "input_mode"):
         v = getattr(args, name)
         if v is not None:
             settings[name] = v
@@ -110,6 +111,8 @@ def add_commands(sub) -> dict[str, Any]:
     p.add_argument("--momentum", type=float, help="momentum coefficient (default 0.9)")
     p.add_argument("--input", type=float, dest="input_value",
                    help="value of the input neuron (default: random, seeded)")
+    p.add_argument("--input-mode", help="fixed (one input per run, default) or random (a new "
+                   "one every generation)")
     p.add_argument("--engine", choices=["auto", "batched", "serial"], default="auto",
                    help="auto: vectorized where exact, else one at a time (default)")
     p.add_argument("--workers", type=int, help="local processes (default: all cores)")

@@ -179,6 +179,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     for g in range(start, config.max_generations + 1):
         if g > 1:
             strokes.clear()  # generation 1 also records the first exploration strokes
+            if config.input_mode == "random":  # the flow chart: a new input every generation
+                x = float(rng.uniform(0.0, 1.0))
         used = net.to_dict()
         y = net.forward(x)
         outcome = perform(y, "main")

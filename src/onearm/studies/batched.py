@@ -83,12 +83,33 @@ def _sigmoid(z: np.ndarray) -> np.ndarray:
     return np.where(z >= 0, 1.0, e) / (1.0 + e)
 
 
-def initial(hidden: int, seed: int, input_value: float | None = None):
-    """(network, input) exactly as the learner draws them from ``default_rng(seed)``."""
+def initial(hidden: int, seed: int, input_value: float | None = None, with_rng: bool = False):
+    """(network, input) exactly as the learner draws them from ``default_rng(seed)``;
+    with ``with_rng``, also the generator as it stands after those draws."""
     rng = np.random.default_rng(seed)
     net = Network.random(hidden, rng, n_in=1, n_out=2)
     x = input_value if input_value is not None else float(rng.uniform(0.0, 1.0))
-    return net, x
+    return (net, x, rng) if with_rng else (net, x)
+
+
+class _Inputs:
+    """``input_mode = "random"``: each run's input of every generation, the draws
+    ``learn.train`` makes from the run's generator (one uniform in [0, 1) at the start of
+    each generation after the first). Runs of one seed share one stream; drawn in blocks
+    (``uniform(size=n)`` gives the same doubles as n scalar draws)."""
+
+    BLOCK = 64
+
+    def __init__(self, rngs: list[np.random.Generator], first: np.ndarray):
+        self.rngs = rngs
+        self.table = first[:, None].copy()  # (unique seeds, generations drawn)
+
+    def at(self, g: int, which: np.ndarray) -> np.ndarray:
+        """Inputs of generation ``g`` (1-based) for the runs of stream indices ``which``."""
+        if g > self.table.shape[1]:
+            more = np.stack([r.uniform(0.0, 1.0, size=self.BLOCK) for r in self.rngs])
+            self.table = np.concatenate([self.table, more], axis=1)
+        return self.table[which, g - 1]
 
 
 class _LR:
@@ -130,12 +151,13 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
               angle_range: str = "servo", max_generations: int = 10000,
               optimizer: str = "gd", schedule: str = "constant", decay: float = 0.01,
               step_every: int = 50, momentum: float = 0.9,
-              input_value: float | None = None) -> GroupResult:
+              input_value: float | None = None, input_mode: str = "fixed") -> GroupResult:
     """Train R = len(seeds) networks of ``hidden`` neurons at once.
 
     ``seeds`` and ``lrs`` are (R,); ``tolerances`` is (T,) shared by all runs or (R, T),
     in degrees; ``target`` is (2,) or (R, 2) degrees. Returns one result per (run,
-    tolerance), each equal to ``learn.train`` of that config.
+    tolerance), each equal to ``learn.train`` of that config. ``input_mode`` ``random``
+    draws a new input every generation, as the learner does.
     """
     t_start = time.perf_counter()
     if optimizer not in VECTOR_OPTIMIZERS or schedule not in VECTOR_SCHEDULES:
@@ -156,12 +178,21 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
     # -- initial networks, drawn once per seed ---------------------------------------
     w1 = np.empty((n, hidden)); b1 = np.empty((n, hidden))
     w2 = np.empty((n, 2, hidden)); b2 = np.empty((n, 2)); x = np.empty(n)
-    cache: dict[int, tuple[Network, float]] = {}
+    cache: dict[int, int] = {}
+    starts: list[tuple] = []
+    stream = np.empty(n, dtype=np.int64)  # run -> its seed's index in ``starts``
     for i, s in enumerate(seeds.tolist()):
         if s not in cache:
-            cache[s] = initial(hidden, s, input_value)
-        net, xv = cache[s]
+            cache[s] = len(starts)
+            starts.append(initial(hidden, s, input_value, with_rng=True))
+        stream[i] = cache[s]
+        net, xv, _ = starts[stream[i]]
         w1[i], b1[i], w2[i], b2[i], x[i] = net.w1[:, 0], net.b1, net.w2, net.b2, xv
+    inputs = None
+    if input_mode == "random":
+        inputs = _Inputs([st[2] for st in starts], np.array([st[1] for st in starts]))
+    elif input_mode != "fixed":
+        raise ValueError(f"input_mode {input_mode!r} is not vectorized")
 
     # -- outputs, one slot per (run, tolerance) -------------------------------------
     out_gen = np.zeros((n, n_tol), dtype=np.int64)
@@ -214,6 +245,8 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
 
     with np.errstate(over="ignore", invalid="ignore"):  # finished rows may run wild
         for g in range(1, max_generations + 1):
+            if inputs is not None and g > 1:
+                xs = inputs.at(g, stream[idx])
             # -- forward: network.forward(x) ------------------------------------------------
             h = _sigmoid(w1 * xs[:, None] + b1)
             y = _sigmoid(np.matmul(w2, h[:, :, None])[:, :, 0] + b2)

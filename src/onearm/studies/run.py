@@ -124,7 +124,8 @@ def _base_row(config) -> dict[str, Any]:
             "lr": float(config.lr), "seed": config.seed, "tolerance": float(config.tolerance),
             "momentum": float(config.momentum), "step_every": config.step_every,
             "max_generations": config.max_generations, "angle_range": config.angle_range,
-            "target1_deg": float(config.target[0]), "target2_deg": float(config.target[1])}
+            "target1_deg": float(config.target[0]), "target2_deg": float(config.target[1]),
+            "input_mode": config.input_mode}
 
 
 def _batched_rows(grid: Grid, chunk: dict[str, Any]) -> list[dict[str, Any]]:
@@ -138,7 +139,8 @@ def _batched_rows(grid: Grid, chunk: dict[str, Any]) -> list[dict[str, Any]]:
                     target=proto.target, angle_range=proto.angle_range,
                     max_generations=proto.max_generations, optimizer=g["optimizer"],
                     schedule=g["schedule"], decay=g["decay"], step_every=proto.step_every,
-                    momentum=proto.momentum, input_value=proto.input_value)
+                    momentum=proto.momentum, input_value=proto.input_value,
+                    input_mode=proto.input_mode)
     base = _base_row(proto)
     rows = []
     for i, (s, lr) in enumerate(pairs):
