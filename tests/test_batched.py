@@ -11,6 +11,7 @@ from onearm.studies.batched import (
     STATUS,
     VECTOR_OPTIMIZERS,
     VECTOR_SCHEDULES,
+    not_vectorized,
     run_group,
     vectorizable,
 )
@@ -68,9 +69,13 @@ def test_runs_in_a_batch_do_not_interact():
         assert np.array_equal(one.error_deg[0], both.error_deg[i])
 
 
-def test_lm_and_other_robots_are_not_vectorized():
-    assert not vectorizable("kinematic", "target", "lm", "constant")
-    assert not vectorizable("sim", "crawl", "gd", "constant")
+def test_lm_other_robots_and_unmodelled_settings_are_not_vectorized():
+    assert vectorizable(RunConfig(hidden=7, lr=3.0, input_mode="random", schedule="bold"))
+    assert not vectorizable(RunConfig(optimizer="lm"))
+    assert not vectorizable(RunConfig(robot="sim", task="crawl"))
+    assert "explore_strokes 4" in not_vectorized(RunConfig(explore_strokes=4))
+    assert not vectorizable(RunConfig(trust_region=True))
+    assert not vectorizable(RunConfig(probe_step=0.1))
     with pytest.raises(ValueError):
         run_group(2, [0], [0.5], [1.0], optimizer="lm")
 

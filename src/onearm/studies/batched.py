@@ -22,18 +22,22 @@ Runs are grouped by hidden size; arrays hold one row per live trajectory and shr
 trajectories finish (every tolerance met, max generations reached, or diverged).
 
 Vectorized: optimizers ``gd``, ``momentum``, ``adam``; every schedule (``constant``,
-``exp``, ``step``, ``inverse``, ``bold``). Not vectorized: ``lm`` (its per-run 2x2 solve
-and Jacobian products are not reproduced bit for bit here) and every other robot or task:
-:mod:`onearm.studies.run` runs those one at a time through ``learn.train``.
+``exp``, ``step``, ``inverse``, ``bold``); both input modes. Not vectorized: ``lm`` (its
+per-run 2x2 solve and Jacobian products are not reproduced bit for bit here), every
+other robot or task, and any setting outside :data:`MODELED` away from its default
+(:func:`not_vectorized` names it): :mod:`onearm.studies.run` runs those one at a time
+through ``learn.train`` and marks their rows ``engine = "serial"``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from onearm.config import RunConfig
 from onearm.learner.angles import AngleMap
 from onearm.learner.network import Network
 
@@ -44,11 +48,37 @@ CONVERGED, NOT_CONVERGED, DIVERGED = 0, 1, 2
 STATUS = ("converged", "not_converged", "diverged")
 
 
-def vectorizable(robot: str, task: str, optimizer: str, schedule: str,
-                 input_value: float | None = None) -> bool:
-    """True when :func:`run_group` reproduces ``learn.train`` for these settings."""
-    return (robot == "kinematic" and task == "target" and optimizer in VECTOR_OPTIMIZERS
-            and schedule in VECTOR_SCHEDULES)
+#: The RunConfig fields :func:`run_group` models; every other field must be at its
+#: default for a run to be batched (``explore_strokes``, the trust region, ...).
+MODELED = ("robot", "task", "optimizer", "schedule", "decay", "hidden", "lr", "seed",
+           "tolerance", "target", "angle_range", "max_generations", "step_every",
+           "momentum", "input_value", "input_mode")
+
+
+def not_vectorized(config: RunConfig) -> str | None:
+    """Why :func:`run_group` cannot reproduce ``learn.train`` for ``config`` (the first
+    setting it does not model, with its value), or None when it can."""
+    for name, ok, allowed in (("robot", config.robot == "kinematic", "kinematic"),
+                              ("task", config.task == "target", "target"),
+                              ("optimizer", config.optimizer in VECTOR_OPTIMIZERS,
+                               ", ".join(VECTOR_OPTIMIZERS)),
+                              ("schedule", config.schedule in VECTOR_SCHEDULES,
+                               ", ".join(VECTOR_SCHEDULES)),
+                              ("input_mode", config.input_mode in ("fixed", "random"),
+                               "fixed, random")):
+        if not ok:
+            return f"{name} {getattr(config, name)!r} (vectorized: {allowed})"
+    default = RunConfig()
+    for f in dataclasses.fields(RunConfig):
+        if f.name not in MODELED and getattr(config, f.name) != getattr(default, f.name):
+            return (f"{f.name} {getattr(config, f.name)!r} (vectorized only at its default "
+                    f"{getattr(default, f.name)!r})")
+    return None
+
+
+def vectorizable(config: RunConfig) -> bool:
+    """True when :func:`run_group` reproduces ``learn.train`` for ``config``."""
+    return not_vectorized(config) is None
 
 
 @dataclass

@@ -13,9 +13,11 @@ same output it does only the rest. A different grid into the same folder is refu
 :func:`read_results` merges the parts of a finished or unfinished sweep.
 
 Runs of the kinematic robot on the target-angles task are trained many at a time by
-:mod:`onearm.studies.batched` (bit-identical to ``learn.train``); every other run (other robots or
-tasks, the ``lm`` optimizer, or ``--engine serial``) goes through ``learn.train`` itself
-in a temporary run directory. Chunks run in parallel processes, or as Ray tasks with
+:mod:`onearm.studies.batched` (bit-identical to ``learn.train``) when every setting it
+does not model is at its default; every other run (other robots or tasks, the ``lm``
+optimizer, exploration strokes, the trust region, ..., or ``--engine serial``) goes
+through ``learn.train`` itself in a temporary run directory, and its row's ``engine`` is
+``serial``. Chunks run in parallel processes, or as Ray tasks with
 ``--ray ADDRESS``.
 
 Range syntax: ``1:40`` every whole number from 1 to 40; ``0.1:1.0:10`` ten evenly spaced
@@ -40,7 +42,7 @@ import numpy as np
 from onearm.errors import BadInput, require
 from onearm.learner.loop import build, train
 from onearm.learner.runlog import read_rows
-from onearm.studies.batched import STATUS, run_group, vectorizable
+from onearm.studies.batched import STATUS, not_vectorized, run_group
 from onearm.studies.grid import (
     AXES,
     GROUP_AXES,
@@ -73,13 +75,12 @@ def plan(grid: Grid, engine: str = "auto", batch_trajectories: int = DEFAULT_BAT
     ax = grid.axes
     for combo in itertools.product(*(ax[a] for a in GROUP_AXES)):
         group = dict(zip(GROUP_AXES, combo))
-        batched = engine != "serial" and vectorizable(
-            group["robot"], group["task"], group["optimizer"], group["schedule"],
-            grid.fixed.get("input_value"))
-        if engine == "batched" and not batched:
-            raise BadInput(f"sweep: --engine batched cannot run robot {group['robot']!r}, task "
-                           f"{group['task']!r}, optimizer {group['optimizer']!r}: use "
-                           "--engine auto, which runs those one at a time")
+        why = not_vectorized(grid.config(**group, lr=ax["lr"][0], seed=ax["seed"][0],
+                                         tolerance=ax["tolerance"][0]))
+        batched = engine != "serial" and why is None
+        if engine == "batched" and why is not None:
+            raise BadInput(f"sweep: --engine batched cannot run {why}: use --engine auto, "
+                           "which runs those one at a time")
         if batched:
             block = max(1, batch_trajectories // len(ax["lr"]))
             for i in range(0, len(ax["seed"]), block):
