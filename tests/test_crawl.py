@@ -1,6 +1,7 @@
 """Physical tasks: learning from measured motion, gradient estimators, trial counting."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -224,8 +225,9 @@ def test_sim_learns_to_crawl_from_the_imu_alone(tmp_path, seed):
     assert float(a[-1]["true_dx_cm"]) > 1.5  # it really crawls forward
 
 
-def test_sim_run_resumes_exactly(tmp_path):
-    cfg = crawl_config(seed=3, max_generations=12, tolerance=1e-9)  # runs all 12
+@pytest.mark.parametrize("mode", [{}, {"input_mode": "motion", "motion_range": [1.0, 3.0]}])
+def test_sim_run_resumes_exactly(tmp_path, mode):
+    cfg = crawl_config(seed=3, max_generations=12, tolerance=1e-9, **mode)  # runs all 12
     full = train(cfg, tmp_path / "full")
     short = dataclasses.replace(cfg, max_generations=5)
     train(short, tmp_path / "part")
@@ -241,3 +243,37 @@ def test_sim_run_resumes_exactly(tmp_path):
     train(None, part, resume=True)
     strip = lambda rows: [{k: v for k, v in r.items() if k != "time_s"} for r in rows]
     assert strip(read_rows(part)) == strip(read_rows(tmp_path / "full"))
+
+
+def test_motion_input_mode_asks_for_a_new_distance_every_generation(tmp_path, capsys):
+    from onearm.cli.main import main
+
+    out = tmp_path / "m"
+    code = main(["train", "--task", "crawl", "--distance", "1:3", "--max-generations", "6",
+                 "--seed", "2", "--quiet", "--out", str(out)])
+    capsys.readouterr()
+    assert code in (0, 3)
+    cfg = json.loads((out / "config.json").read_text())["config"]
+    assert cfg["input_mode"] == "motion" and cfg["motion_range"] == [1.0, 3.0]
+    rows = read_rows(out)
+    xs = [float(r["input"]) for r in rows]
+    assert len(set(xs)) == len(xs)
+    # the error is against the distance the input asks for
+    for r, x in zip(rows, xs):
+        assert float(r["error_dx_cm"]) == pytest.approx(1 + 2 * x - float(r["dx_cm"]))
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--distance", "3:3"], "is empty"), (["--distance", "4:1"], "is reversed"),
+    (["--distance", "1:nan"], "two finite numbers"),
+    (["--distance", "1:20"], "beyond what this robot's exploration strokes reached"),
+    (["--input-mode", "sideways"], "input_mode 'sideways' is unknown"),
+])
+def test_bad_motion_range_is_one_line_exit_2_nothing_written(tmp_path, capsys, argv,
+                                                               fragment):
+    from onearm.cli.main import main
+
+    code = main(["train", "--task", "crawl", *argv, "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert code == 2 and fragment in err and err.count("\n") == 1
+    assert not (tmp_path / "b").exists()

@@ -96,3 +96,31 @@ def test_cli_reach_refuses_a_run_of_the_wrong_task(tmp_path, capsys):
                  "--out", str(tmp_path / "g")])
     err = capsys.readouterr().err
     assert code == 2 and "--task crawl" in err and err.count("\n") == 1
+
+
+class FamilyRobot:
+    """Forward by (elbow - 100) / 10 cm: the family angles_of(d) = [100, 100 + 10 d]."""
+
+    n_servos = 2
+    limits_deg = np.array([[0.0, 180.0], [0.0, 180.0]])
+
+    def perform(self, angles):
+        dx = (angles[1] - 100.0) / 10.0
+        return Outcome(angles_deg=np.asarray(angles), dx_cm=dx, dy_cm=0.0, dheading_deg=0.0,
+                       true_dx_cm=dx, true_dy_cm=0.0, true_dheading_deg=0.0)
+
+
+def test_a_family_of_strokes_ends_on_the_goal(tmp_path):
+    def angles_of(d):
+        return [100.0, 100.0 + 10.0 * d]
+
+    family = LearnedStroke(angles_of(4.0), 4.0, 0.0, 0.0, [1.0, 4.0], angles_of)
+    r = reach(FamilyRobot(), (10.0, 0.0), 0.5, family, None, tmp_path / "f", 20, {})
+    assert r["status"] == "reached" and r["strokes"] == 3
+    assert r["true_distance_cm"] < 1e-6  # three strokes of 10/3 cm, not 4 + 4 + 2
+    rows = (tmp_path / "f" / "strokes.csv").read_text().splitlines()
+    assert rows[0].endswith("requested_cm") and float(rows[1].split(",")[-1]) == 10 / 3
+    # one stroke of the family's longest length only gets within a stroke
+    one = LearnedStroke(angles_of(4.0), 4.0, 0.0, 0.0)
+    r1 = reach(FamilyRobot(), (10.0, 0.0), 0.5, one, None, tmp_path / "one", 20, {})
+    assert r1["status"] == "unreachable"

@@ -19,7 +19,7 @@ from onearm.learner.angles import PRESETS
 from onearm.learner.optim import OPTIMIZERS, SCHEDULES
 
 ROBOTS = ("kinematic", "sim", "pi")
-INPUT_MODES = ("fixed", "random")
+INPUT_MODES = ("fixed", "random", "motion")
 TASKS = ("target", "crawl", "turn")
 
 #: Defaults that differ by task, applied by :meth:`RunConfig.from_dict` (the CLI and TOML
@@ -100,7 +100,16 @@ class RunConfig:
     """The two readings of the paper's "a random input is generated": ``fixed`` (one
     value for the whole run, drawn once in [0, 1) unless ``input_value`` gives it) or
     ``random`` (a new value in [0, 1) drawn from the run's generator at the start of
-    every generation after the first; the flow chart's reading)."""
+    every generation after the first; the flow chart's reading) or, for ``crawl`` and
+    ``turn``, ``motion``: the input is the requested motion, drawn as in ``random`` and
+    mapped onto ``motion_range`` (input 0 asks for its low end, 1 for its high end), so
+    that one network learns the whole family of strokes (the robot's inverse model)."""
+
+    motion_range: list[float] | None = None
+    """``input_mode = "motion"``: the requested motions per stroke, [low, high]: cm
+    forward for ``crawl`` (``--distance 1:4``), degrees of heading change for ``turn``
+    (``--turn -4:-1``). The run has converged when ``MOTION_STREAK`` generations in a row,
+    each asking for another motion, are within tolerance."""
 
     required_dx_cm: float | None = 4.0
     """``crawl``: required forward displacement per stroke in cm, as the robot measures it;
@@ -182,6 +191,7 @@ class RunConfig:
         if self.input_value is not None:
             _number("input_value", self.input_value, "--input 0.5")
         _choice("input_mode", self.input_mode, INPUT_MODES)
+        self._check_motion()
         if self.input_mode != "fixed" and self.input_value is not None:
             raise BadInput(f"input_value {self.input_value!r} cannot be used with input_mode "
                            f"{self.input_mode!r}, which draws the input every generation: "
@@ -198,6 +208,28 @@ class RunConfig:
         _choice("optimizer", self.optimizer, tuple(OPTIMIZERS))
         _choice("schedule", self.schedule, tuple(SCHEDULES))
         return self
+
+    def _check_motion(self) -> None:
+        flag = "--turn" if self.task == "turn" else "--distance"
+        if self.input_mode != "motion":
+            if self.motion_range is not None:
+                raise BadInput(f"motion_range {self.motion_range!r} needs input_mode 'motion': "
+                               f"give the range as {flag} LOW:HIGH")
+            return
+        if self.task not in ("crawl", "turn"):
+            raise BadInput(f"input_mode 'motion' needs task crawl or turn, not {self.task!r}: "
+                           "give --task crawl --distance 1:4")
+        r = self.motion_range
+        if (not isinstance(r, (list, tuple)) or len(r) != 2 or any(
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                for v in r)):
+            raise BadInput(f"motion range {r!r} is invalid: give two finite numbers, e.g. "
+                           f"{flag} 1:4")
+        if r[0] >= r[1]:
+            raise BadInput(f"motion range {r[0]:g}:{r[1]:g} is "
+                           f"{'empty' if r[0] == r[1] else 'reversed'}: give LOW:HIGH with "
+                           f"LOW < HIGH, e.g. {flag} 1:4")
+        self.motion_range = [float(r[0]), float(r[1])]
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -10,17 +10,23 @@ the goal is within the tolerance, and says why not when it cannot get there: a g
 its heading with no turn stroke, or no stroke bringing it closer (a goal inside the turning
 circle of a robot that turns one way only, or nearer than one stroke can resolve).
 
+A crawl run trained with ``--distance LO:HI`` (the motion input mode) gives a family of
+strokes instead of one: with the goal ahead, the robot covers the distance left in the
+fewest equal strokes of the family, asking the network for each one's length, so its
+last stroke ends on the goal rather than within a stroke of it.
+
 Records in the output directory: ``config.json``, ``strokes.csv`` (one row per stroke,
-each on the disk before the next stroke), ``result.json``.
+each on the disk before the next stroke; ``requested_cm`` is the length asked of a
+family), ``result.json``.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -33,19 +39,44 @@ from onearm.reports.records import load_run
 
 COLUMNS = ["stroke", "kind", "servo1_deg", "servo2_deg", "dx_cm", "dy_cm", "dheading_deg",
            "x_cm", "y_cm", "heading_deg", "distance_cm", "true_x_cm", "true_y_cm",
-           "true_heading_deg", "true_distance_cm"]
+           "true_heading_deg", "true_distance_cm", "requested_cm"]
 #: Bearing error (degrees) beyond which a goal without a turn stroke is out of reach.
 MIN_BEARING_DEG = 10.0
 
 
 @dataclass
 class LearnedStroke:
-    """A stroke a trained network outputs: its angles and the motion measured for it."""
+    """A stroke a trained network outputs: its angles and the motion measured for it.
+
+    Of a crawl run in the motion input mode (``--distance LO:HIGH``) it is the longest
+    stroke of a family: ``motion_range`` holds the distances the network can be asked
+    for, and :meth:`asking` gives the stroke of any of them."""
 
     angles_deg: list[float]
     dx_cm: float
     dy_cm: float
     dheading_deg: float
+    motion_range: list[float] | None = None
+    angles_of: Callable[[float], list[float]] | None = field(default=None, repr=False,
+                                                               compare=False)
+
+    def asking(self, dx_cm: float) -> "LearnedStroke":
+        """The family's stroke for a forward displacement of ``dx_cm``, predicted to move
+        that far (heading and sideways motion as measured for the learned stroke)."""
+        return LearnedStroke(self.angles_of(dx_cm), float(dx_cm), self.dy_cm,
+                             self.dheading_deg, self.motion_range, self.angles_of)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"angles_deg": self.angles_deg, "dx_cm": self.dx_cm, "dy_cm": self.dy_cm,
+                "dheading_deg": self.dheading_deg, "motion_range": self.motion_range}
+
+
+def crawl_length(distance_cm: float, motion_range: list[float]) -> float:
+    """The length of the next of the fewest equal strokes covering ``distance_cm``, each
+    in ``motion_range``; clipped to the range when no such strokes exist."""
+    lo, hi = motion_range
+    n = max(1, math.ceil(distance_cm / hi - 1e-9))
+    return float(min(hi, max(lo, distance_cm / n)))
 
 
 def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
@@ -63,7 +94,16 @@ def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:
                        "stroke: train it to the end first")
     last = rows[-1]
     net = load_network(run_dir / "network.json")
-    angles = make_angle_map(cfg, robot).denormalize(net.forward(float(last["input"])))
+    amap = make_angle_map(cfg, robot)
+    if cfg.input_mode == "motion" and task == "crawl":
+        lo, hi = cfg.motion_range
+
+        def angles_of(dx_cm: float) -> list[float]:
+            return [float(a) for a in amap.denormalize(net.forward((dx_cm - lo) / (hi - lo)))]
+
+        return LearnedStroke(angles_of(hi), hi, float(last["dy_cm"]),
+                             float(last["dheading_deg"]), [lo, hi], angles_of)
+    angles = amap.denormalize(net.forward(float(last["input"])))
     return LearnedStroke([float(a) for a in angles], float(last["dx_cm"]),
                          float(last["dy_cm"]), float(last["dheading_deg"]))
 
@@ -159,6 +199,11 @@ def choose(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
     dist = pose.distance(goal)
     if dist <= tolerance_cm:
         return "done", f"within {tolerance_cm:g} cm of the goal"
+    if crawl.motion_range is not None and abs(pose.bearing(goal)) <= MIN_BEARING_DEG:
+        # a family of strokes: as many equal strokes as the goal needs, the last one
+        # ending on it
+        if abs(dist - crawl_length(dist, crawl.motion_range)) < dist - 0.05:
+            return "crawl", ""
     seq, d = plan(pose, goal, tolerance_cm, crawl, turn, strokes_left)
     if seq and d <= tolerance_cm:
         return seq[0], ""
@@ -187,8 +232,8 @@ def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedS
         raise BadInput(f"output directory {str(out)!r} is not empty: give a new --out")
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "config.json", json.dumps(
-        {"goal_cm": list(goal), "tolerance_cm": tolerance_cm, "crawl": crawl.__dict__,
-         "turn": None if turn is None else turn.__dict__, "max_strokes": max_strokes,
+        {"goal_cm": list(goal), "tolerance_cm": tolerance_cm, "crawl": crawl.to_dict(),
+         "turn": None if turn is None else turn.to_dict(), "max_strokes": max_strokes,
          **settings}, indent=2) + "\n")
     pose, truth = Pose(), Pose()
     n = 0
@@ -201,6 +246,13 @@ def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedS
                 break
             n += 1
             stroke = crawl if kind == "crawl" else turn
+            requested = math.nan
+            if kind == "crawl" and crawl.motion_range is not None:
+                if abs(pose.bearing(goal)) <= MIN_BEARING_DEG:
+                    requested = crawl_length(pose.distance(goal), crawl.motion_range)
+                else:
+                    requested = crawl.motion_range[1]
+                stroke = crawl.asking(requested)
             o = robot.perform(stroke.angles_deg)
             if math.isfinite(o.dx_cm):
                 pose = pose.moved(o.dx_cm, o.dy_cm, o.dheading_deg)
@@ -208,7 +260,8 @@ def reach(robot, goal, tolerance_cm: float, crawl: LearnedStroke, turn: LearnedS
             append_csv_row(f, [fmt(v) for v in (
                 n, kind, float(o.angles_deg[0]), float(o.angles_deg[1]), float(o.dx_cm),
                 float(o.dy_cm), float(o.dheading_deg), pose.x, pose.y, pose.heading,
-                pose.distance(goal), truth.x, truth.y, truth.heading, truth.distance(goal))])
+                pose.distance(goal), truth.x, truth.y, truth.heading, truth.distance(goal),
+                requested)])
     result = {"status": status, "why": why, "strokes": n,
               "estimated_distance_cm": pose.distance(goal),
               "true_distance_cm": truth.distance(goal) if math.isfinite(truth.x) else None}

@@ -35,8 +35,15 @@ def _number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
-def _distance(text: str) -> float | str:
+def _distance(text: str) -> float | str | list[float]:
+    """A number, ``max``, or a range ``LOW:HIGH`` (the motion input mode)."""
+    if ":" in text:
+        return [_number(t) for t in text.split(":", 1)]
     return "max" if text == "max" else _number(text)
+
+
+def _turn(text: str) -> float | list[float]:
+    return [_number(t) for t in text.split(":", 1)] if ":" in text else _number(text)
 
 
 def _whole(text: str) -> int:
@@ -72,14 +79,16 @@ def _add_train(sub) -> None:
     p.add_argument("--angle-range", help="normalization preset: servo (0..180) or paper-tables")
     p.add_argument("--input", type=_number, dest="input_value",
                    help="value of the input neuron (default: random, seeded)")
-    p.add_argument("--input-mode", help="fixed (one input per run, default) or random (a new "
-                   "one every generation)")
+    p.add_argument("--input-mode", help="fixed (one input per run, default), random (a new "
+                   "one every generation) or motion (the requested motion: --distance 1:4)")
     p.add_argument("--distance", type=_distance, dest="required_dx_cm",
-                   help="crawl: required forward cm per stroke, or max (default 4)")
+                   help="crawl: required forward cm per stroke, or max (default 4), or a "
+                   "range LOW:HIGH asked for in turn (--input-mode motion)")
     p.add_argument("--heading-tolerance", type=_number, dest="heading_tolerance_deg",
                    help="crawl: heading change allowed per stroke, degrees (default 5)")
-    p.add_argument("--turn", type=_number, dest="turn_deg",
-                   help="turn: required heading change per stroke, degrees, CCW + (default -4)")
+    p.add_argument("--turn", type=_turn, dest="turn_deg",
+                   help="turn: required heading change per stroke, degrees, CCW + (default "
+                   "-4), or a range (--turn=-4:-1, --input-mode motion)")
     p.add_argument("--init-network", metavar="FILE",
                    help="start from this saved network.json instead of random weights")
     p.add_argument("--gradient", help="physical tasks: model (default), fd or spsa")
@@ -139,6 +148,10 @@ def _config_from_args(args) -> Any:
         v = getattr(args, name)
         if v is not None:
             settings[name] = list(v) if name == "target" else v
+    for name in ("required_dx_cm", "turn_deg"):  # a range asks for the motion input mode
+        if isinstance(settings.get(name), list):
+            settings["motion_range"] = settings.pop(name)
+            settings.setdefault("input_mode", "motion")
     return RunConfig.from_dict(settings, source=args.config or "settings")
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,7 @@ from onearm.learner.optim import make_optimizer
 from onearm.learner.runlog import RunLog, atomic_write
 from onearm.robots.base import Outcome, Robot
 from onearm.tasks.base import Task
+from onearm.tasks.physical import MOTION_STREAK
 
 #: Name of the copy of ``--init-network`` kept in the run directory.
 INIT_NETWORK = "initial_network.json"
@@ -114,6 +116,7 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
             config = dataclasses.replace(config, init_network=INIT_NETWORK)
     owned = parts is None
     amap, robot, task = build(config) if owned else parts
+    existed = run_dir.exists()
     try:
         if log is None:
             if init is not None:
@@ -123,6 +126,11 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
                 atomic_write(log.folder / INIT_NETWORK, init.to_json())
         with log:
             return _loop(config, amap, robot, task, log, state, start, progress)
+    except Unreachable:
+        if not resume:  # found at the start: the run never was, nothing is kept
+            for p in [run_dir] if not existed else list(run_dir.iterdir()):
+                shutil.rmtree(p) if p.is_dir() else p.unlink()
+        raise
     finally:
         if owned:
             robot.close()
@@ -148,6 +156,9 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                          max_step=config.max_step)
     trust = TrustRegion(config.trust_margin) if config.trust_region else None
     trials = 0
+    motion = config.input_mode == "motion"
+    if motion:
+        task.streak_needed = MOTION_STREAK
     if state is not None:
         net.set_params(np.asarray(state["params"], dtype=float))
         opt.set_state(state["optimizer"])
@@ -157,6 +168,13 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         trials, x = state["trials"], state["input"]
         if trust is not None:
             trust.set_state(state["trust"])
+
+    def request(x: float) -> None:  # the motion input mode: the input asks for a motion
+        if motion:
+            lo, hi = config.motion_range
+            task.set_request(lo + (hi - lo) * x)
+
+    request(x)
 
     strokes: list[tuple[str, Outcome]] = []
 
@@ -174,13 +192,16 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
         best, _ = explore()
+        if motion:
+            _check_reach(config, task, [o for k, o in strokes if k == "explore"])
         if best is not None:
             fit_outputs(net, x, best)
     for g in range(start, config.max_generations + 1):
         if g > 1:
             strokes.clear()  # generation 1 also records the first exploration strokes
-            if config.input_mode == "random":  # the flow chart: a new input every generation
+            if config.input_mode != "fixed":  # the flow chart: a new input every generation
                 x = float(rng.uniform(0.0, 1.0))
+                request(x)
         used = net.to_dict()
         y = net.forward(x)
         outcome = perform(y, "main")
@@ -225,6 +246,31 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         if converged:
             return _finish(log, record, True)
     return _finish(log, record, False)
+
+
+class Unreachable(BadInput):
+    """The motion range asks for motions the exploration strokes come nowhere near."""
+
+
+def _check_reach(config: RunConfig, task: Task, explored: list[Outcome]) -> None:
+    """The motion input mode: refuse a range beyond what the exploration strokes made
+    (measured), by more than their spread: a few strokes spread over the servo box rarely
+    hit the best one (on the simulator, 16 reach 0.9 to 3.7 cm of its 4.6 by seed), so an
+    unlucky exploration can refuse a range the robot could make: more ``--explore``
+    strokes then help."""
+    field = task.request_field
+    m = [float(getattr(o, field)) for o in explored if math.isfinite(getattr(o, field))]
+    if not m:
+        return
+    lo, hi = config.motion_range
+    a, b = min(m), max(m)
+    slack = b - a
+    if lo < a - slack or hi > b + slack:
+        unit = "cm" if field == "dx_cm" else "deg"
+        flag = "--distance" if field == "dx_cm" else "--turn"
+        raise Unreachable(f"motion range {lo:g}:{hi:g} {unit} is beyond what this robot's "
+                          f"exploration strokes reached ({a:.1f} to {b:.1f} {unit}): give a "
+                          f"range inside it, e.g. {flag} {max(lo, a):.1f}:{min(hi, b):.1f}")
 
 
 def _finish(log: RunLog, record: dict[str, Any], converged: bool) -> Result:

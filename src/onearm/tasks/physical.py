@@ -33,6 +33,9 @@ from onearm.tasks.response import (
 )
 
 MEASURED = ("dx_cm", "dy_cm", "dheading_deg")
+#: ``input_mode = "motion"``: generations in a row, each asking for another motion, that
+#: must be within tolerance for the run to have converged.
+MOTION_STREAK = 5
 TRUE = ("true_dx_cm", "true_dy_cm", "true_dheading_deg")
 
 
@@ -46,6 +49,15 @@ class _PhysicalTask:
         self.response = ResponseModel(self.fields, gradient, probe_step)
         self.extra_columns = MEASURED + TRUE + ("probes",)
         self._probes = 0
+        self.streak_needed = 1  # MOTION_STREAK in the motion input mode
+        self.streak = 0
+
+    def _converged_streak(self, ok: bool) -> bool:
+        """One generation's verdict; with ``streak_needed`` > 1, that many in a row."""
+        if self.streak_needed == 1:
+            return ok
+        self.streak = self.streak + 1 if ok else 0
+        return self.streak >= self.streak_needed
 
     def output_gradient(self, y, outcome, error, trial, rng) -> np.ndarray:
         counted = [0]
@@ -72,10 +84,14 @@ class _PhysicalTask:
         return r
 
     def get_state(self) -> dict[str, Any]:
-        return {"response": self.response.get_state()}
+        state = {"response": self.response.get_state()}
+        if self.streak_needed > 1:
+            state["streak"] = self.streak
+        return state
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.response.set_state(state["response"])
+        self.streak = int(state.get("streak", 0))
 
 
 class Crawl(_PhysicalTask):
@@ -94,6 +110,7 @@ class Crawl(_PhysicalTask):
     name = "crawl"
     error_columns = ("error_dx_cm", "error_heading_deg")
     fields = ("dx_cm", "dheading_deg")
+    request_field = "dx_cm"  # the motion the motion input mode asks for
 
     def __init__(self, required_dx_cm: float | None, tolerance_cm: float,
                  heading_tolerance_deg: float, gradient: str = "model",
@@ -114,13 +131,17 @@ class Crawl(_PhysicalTask):
     def converged(self, error: np.ndarray) -> bool:
         heading_ok = abs(error[1]) <= self.htol
         if self.required is not None:
-            return bool(abs(error[0]) <= self.tol and heading_ok)
+            return self._converged_streak(bool(abs(error[0]) <= self.tol and heading_ok))
         self.history.append(self._last_dx)  # called once per generation, by the loop
         h, p = np.asarray(self.history), self.patience
         if not heading_ok or len(h) <= p or not np.isfinite(h[-1]) or np.all(np.isnan(h[:-p])):
             return False
         best_before, best_recent = np.nanmax(h[:-p]), np.nanmax(h[-p:])
         return bool(best_recent - best_before < self.tol and h[-1] >= best_recent - self.tol)
+
+    def set_request(self, dx_cm: float) -> None:
+        """The motion input mode: this generation's required displacement, cm."""
+        self.required = float(dx_cm)
 
     def get_state(self) -> dict[str, Any]:
         return {**super().get_state(), "history": self.history}
@@ -153,6 +174,7 @@ class Turn(_PhysicalTask):
     name = "turn"
     error_columns = ("error_heading_deg",)
     fields = ("dheading_deg",)
+    request_field = "dheading_deg"
 
     def __init__(self, turn_deg: float, tolerance_deg: float, gradient: str = "model",
                  probe_step: float = 0.05):
@@ -163,7 +185,11 @@ class Turn(_PhysicalTask):
         return np.array([self.turn - float(outcome.dheading_deg)])
 
     def converged(self, error: np.ndarray) -> bool:
-        return bool(abs(error[0]) <= self.tol)
+        return self._converged_streak(bool(abs(error[0]) <= self.tol))
+
+    def set_request(self, turn_deg: float) -> None:
+        """The motion input mode: this generation's required heading change, degrees."""
+        self.turn = float(turn_deg)
 
     def loss(self, error: np.ndarray) -> float:
         return float(0.5 * error[0] ** 2)
