@@ -1,27 +1,44 @@
-"""Trials until a stroke crawls 90 % of the best: onearm's network learner vs baselines.
+"""Learning to crawl in few trials: onearm against tuned peers, on held-out robots.
 
-    .venv/bin/python bench/crawl_learning.py --seeds 20 --budget 150 --jobs 2
+    .venv/bin/python bench/crawl_learning.py --seed 0 --workers 2          # the benchmark
+    .venv/bin/python bench/crawl_learning.py --seed 0 --workers 2 --quick  # a smoke run
 
-The target is the best stroke of an exhaustive grid (``bench/sim_analysis.grid_search``, 5 degree
-steps, true displacement, |true heading change| <= ``--heading-tol``), cached as JSON
-under /tmp. Threshold = 0.9 x its true dx. Every learner, for every seed, gets a fresh
-``SimRobot`` (sensor noise seeded ``[seed, 1]``, as ``onearm train`` does) that is never
-reset, and at most ``--budget`` strokes (probes included); it learns from the IMU
-estimate only. A run succeeds at the first stroke whose TRUE dx >= threshold with
-|true heading change| <= the tolerance; runs that never do are counted as budget + 1 in
-the percentiles (shown as ``>budget``).
+**Robots.** Robot ``i`` is the MuJoCo robot with its own sensor noise (``[i, 1]``, as
+``onearm train --seed i`` makes it), its own start pose (``i % 4`` random strokes made
+before the learner starts, not counted), and, when the simulator has robot variants
+(``SimRobot(variant=...)``), variant ``i``. Tuning robots are ``10000 + seed*1000 + k``;
+held-out robots ``seed*1000 + k``: no learner is tuned on a robot it is scored on.
 
-Learners: onearm's generation loop (``learn.train`` in "crawl as far as possible" mode,
-the crawl task defaults, through ``parts=`` with a recording robot that sees every
-stroke), its ``fd`` and ``spsa`` gradients, the paper's configuration (H = 20, gd,
-lr 0.3) and gd at a smaller rate, and the baselines of ``onearm.baselines``. A learner
-whose loop stops before the budget (onearm's convergence rule) keeps whatever it found.
-Also writes docs/img/crawl_learning.png (median over seeds of the best true dx so far).
+**Each robot's best.** An exhaustive grid of strokes (``--grid-step`` degrees over both
+servos, each from the settled home pose, ground truth) gives the robot's best stroke:
+the highest true dx with |true heading change| <= ``--heading-tol``; cached under /tmp
+by the simulator's files (and variant).
+
+**The policy and its quality.** Every learner keeps its *incumbent*, the stroke it would
+make if asked to crawl now (onearm: its network's latest stroke; CMA-ES: the mean;
+(1+1)-ES and the control: the parent; BO and random search: the best measured;
+Q-learning: the pose of highest ``stay`` value). Every ``--check-every`` trials the
+incumbent is made ``--eval-strokes`` times on the robot, which is then put back exactly
+as it was (the learner never sees those strokes). Its quality: mean true dx minus 1 cm
+per degree of true heading change beyond the tolerance, as a fraction of the robot's best.
+
+**Metrics** (held-out robots): trials until reliably good (the first checkpoint at which
+the quality is >= 0.9 of the robot's best), the quality after 20, 50 and 100 trials, the
+fraction of robots never reliably good within the budget; medians with bootstrap 95 %
+intervals (2000 resamples). Learners learn from the IMU's estimates only; every stroke
+they make (exploration and probes included) is a trial.
+
+**Fair tuning.** Every learner with settings, onearm's included, gets the same number of
+candidate settings (``TUNE``), each run on the same tuning robots with the same budget;
+the candidate with the best mean quality over the checkpoints (the area under its
+learning curve) is then scored on the held-out robots. Defaults are shown untuned too.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import inspect
 import json
 import os
 import platform
@@ -34,160 +51,225 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-ROBOT_STREAM = 1  # onearm.factory.ROBOT_STREAM: the robot's noise stream per seed
+sys.path.insert(0, str(ROOT / "src"))
 
-#: label -> ("onearm", RunConfig overrides) or ("baseline", name)
-LEARNERS: dict[str, tuple[str, object]] = {
-    "onearm (crawl defaults: H20, gd lr 0.03, model gradient, explore 16, trust region)": (
-        "onearm", {}),
-    "onearm, lm lr 0.01": ("onearm", {"optimizer": "lm", "lr": 0.01, "max_step": 0.05,
-                                      "probe_step": 0.1}),
-    "onearm, no exploration": ("onearm", {"explore_strokes": 0}),
-    "onearm, gradient fd": ("onearm", {"gradient": "fd"}),
-    "onearm, gradient spsa": ("onearm", {"gradient": "spsa"}),
-    "onearm, paper: H20, gd, lr 0.3, no exploration or trust region": (
-        "onearm", {"optimizer": "gd", "lr": 0.3, "explore_strokes": 0, "trust_region": False}),
-    "Q-learning (CS188 style, 9x9)": ("baseline", "qlearning"),
-    "CMA-ES": ("baseline", "cmaes"),
-    "random search": ("baseline", "random"),
+ROBOT_STREAM = 1  # onearm.factory.ROBOT_STREAM
+WARMUP_STREAM = 77
+PAPER = {"optimizer": "gd", "explore_strokes": 0, "trust_region": False}
+
+#: label -> (kind, fixed settings, candidate settings for tuning; [] = not tuned)
+LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
+    "onearm, defaults": ("onearm", {}, []),
+    "onearm, tuned": ("onearm", {}, [{}, {"lr": 0.1}, {"lr": 0.01},
+                                     {"explore_strokes": 8}]),
+    "paper: H20 plain gd, no exploration (tuned lr)": (
+        "onearm", PAPER, [{"lr": 0.03}, {"lr": 0.1}, {"lr": 0.3}, {"lr": 1.0}]),
+    "Bayesian optimization, optuna TPE (tuned)": (
+        "bayesopt", {}, [{"n_startup": 5}, {"n_startup": 10}, {"n_startup": 20},
+                         {"n_startup": 10, "multivariate": False}]),
+    "CMA-ES (tuned)": ("cmaes", {}, [{"sigma0": 0.1}, {"sigma0": 0.2}, {"sigma0": 0.3},
+                                     {"sigma0": 0.2, "popsize": 4}]),
+    "(1+1)-ES (tuned)": ("oneplusone", {}, [{"sigma": 0.05}, {"sigma": 0.1},
+                                            {"sigma": 0.2}, {"sigma": 0.3}]),
+    "random search": ("random", {}, []),
+    "Q-learning, CS188 settings (9x13, eps 0.5, gamma 0.8, alpha 0.8)": ("qlearning", {}, []),
+    "Q-learning (tuned)": ("qlearning", {}, [{"epsilon": 0.1}, {"epsilon": 0.2,
+                                                                 "bins": [5, 7]},
+                                             {"epsilon": 0.1, "bins": [5, 7]},
+                                             {"epsilon": 0.3, "bins": [9, 9]}]),
+    "no-network control: 16 LHS + re-test + (1+1)-ES (tuned)": (
+        "control", {}, [{"sigma": 0.05}, {"sigma": 0.1}, {"sigma": 0.2},
+                        {"sigma": 0.1, "n_explore": 8}]),
 }
 
 
-def _sim_key() -> str:
-    """Hash of the files that decide a stroke's true motion: a changed model re-runs the grid."""
-    import hashlib
+# -- robots ------------------------------------------------------------------------------
+def _variant_kw(robot_id: int) -> dict:
+    from onearm.robots.sim.robot import SimRobot
 
-    pkg = ROOT / "src" / "onearm"
-    h = hashlib.sha256()
-    for rel in ("robots/sim.py", "gaits.py", "assets/onearm.xml"):
-        h.update((pkg / rel).read_bytes())
+    return ({"variant": robot_id} if "variant" in inspect.signature(SimRobot).parameters
+            else {})
+
+
+def make_robot(robot_id: int):
+    """Robot ``robot_id``: its noise, its start pose, its variant when there are some."""
+    from onearm.robots.sim.robot import SimRobot
+
+    r = SimRobot(rng=np.random.default_rng([robot_id, ROBOT_STREAM]), trace=False,
+                 **_variant_kw(robot_id))
+    w = np.random.default_rng([robot_id, WARMUP_STREAM])
+    lo, hi = r.limits_deg[:, 0], r.limits_deg[:, 1]
+    for _ in range(robot_id % 4):
+        r.perform(w.uniform(lo, hi))
+    return r
+
+
+def _sim_key(variant: dict) -> str:
+    h = hashlib.sha256(json.dumps(variant, sort_keys=True).encode())
+    for p in sorted((ROOT / "src" / "onearm" / "robots" / "sim").glob("*.py")) + [
+            ROOT / "src" / "onearm" / "assets" / "onearm.xml"]:
+        h.update(p.read_bytes())
     return h.hexdigest()[:12]
 
 
-def grid_best(heading_tol: float, step: float = 5.0) -> dict:
-    path = (Path(tempfile.gettempdir())
-            / f"onearm_grid_step{step:g}_heading{heading_tol:g}_{_sim_key()}.json")
+def _grid_row(a) -> list[tuple[float, float, float, float]]:
+    shoulder, step, variant = a
+    from onearm.robots.sim.robot import SimRobot
+
+    r = SimRobot(seed=0, trace=False, **variant)
+    start = r.get_state()
+    out = []
+    for e in np.arange(r.limits_deg[1, 0], r.limits_deg[1, 1] + 1e-9, step):
+        r.set_state(start)
+        o = r.perform([shoulder, e])
+        out.append((float(shoulder), float(e), float(o.true_dx_cm), float(o.true_dheading_deg)))
+    return out
+
+
+def grid_best(variant: dict, step: float, tol: float, pool) -> dict:
+    path = Path(tempfile.gettempdir()) / (
+        f"onearm_crawlbest_{_sim_key(variant)}_step{step:g}_tol{tol:g}.json")
     if path.exists():
         return json.loads(path.read_text())
-    from sim_analysis import grid_search
+    from onearm.robots.sim.robot import SimRobot
 
-    t0 = time.perf_counter()
-    rows = grid_search(step_deg=step, max_abs_dheading_deg=heading_tol)
-    best = dict(rows[0], grid_step_deg=step, strokes=len(rows),
-                wall_s=time.perf_counter() - t0)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(best))
-    os.replace(tmp, path)
+    lim = SimRobot(seed=0, trace=False, **variant).limits_deg
+    rows = [r for part in pool.map(_grid_row, [(s, step, variant) for s in np.arange(
+        lim[0, 0], lim[0, 1] + 1e-9, step)]) for r in part]
+    ok = [r for r in rows if abs(r[3]) <= tol]
+    s, e, dx, dh = max(ok, key=lambda r: r[2])
+    best = {"shoulder_deg": s, "elbow_deg": e, "dx_cm": dx, "dheading_deg": dh,
+            "strokes": len(rows)}
+    path.write_text(json.dumps(best))
     return best
 
 
-def _robot(seed: int):
-    from onearm.robots.sim.robot import SimRobot
-
-    return SimRobot(rng=np.random.default_rng([seed, ROBOT_STREAM]), trace=False)
-
-
-def run_onearm(overrides: dict, seed: int, budget: int, heading_tol: float):
-    """onearm's own loop on a recording robot; returns (records, status, gens per trial)."""
-    from onearm.baselines.common import BudgetExhausted, RecordingRobot
+# -- one run -----------------------------------------------------------------------------
+def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> str:
+    from onearm.baselines.common import BudgetExhausted
     from onearm.config import RunConfig
     from onearm.factory import make_angle_map, make_task
     from onearm.learner.loop import train
 
-    cfg = RunConfig.from_dict(dict(robot="sim", task="crawl", required_dx_cm=None,
-                                   heading_tolerance_deg=heading_tol, seed=seed,
-                                   max_generations=10 * budget, patience=budget,
-                                   **overrides))
-    robot = RecordingRobot(_robot(seed), budget)
-    amap = make_angle_map(cfg, robot)
-    task = make_task(cfg, amap, robot)
+    cfg = RunConfig.from_dict(dict(robot="sim", task="crawl", required_dx_cm="max",
+                                   heading_tolerance_deg=tol, seed=robot_id,
+                                   max_generations=10 * budget, patience=budget, **settings))
+    amap = make_angle_map(cfg, rec)
+    task = make_task(cfg, amap, rec)
+    error, row = task.error, task.row
+    last = [None]
+
+    def error_of(outcome):  # of the stroke just made: a generation's or an exploration's
+        last[0] = np.array([rec.records[-1].shoulder_deg, rec.records[-1].elbow_deg])
+        return error(outcome)
+
+    def incumbent_row(outcome):  # once per generation, after its stroke's error
+        rec.incumbent = last[0]  # the network's stroke (commanded; reached angles differ)
+        return row(outcome)
+
+    task.error, task.row = error_of, incumbent_row
     root = "/dev/shm" if os.path.isdir("/dev/shm") else None
     with tempfile.TemporaryDirectory(dir=root) as tmp:
         try:
-            status = train(cfg, Path(tmp) / "run", parts=(amap, robot, task)).status
+            return train(cfg, Path(tmp) / "run", parts=(amap, rec, task)).status
         except BudgetExhausted:
-            status = "budget"
+            return "budget"
         except Exception as exc:  # e.g. gd diverging: the run ends, its strokes count
-            status = type(exc).__name__
-        # generation of each trial, from the run's own log
-        import csv
-
-        gen_of_trial: list[int] = []
-        with open(Path(tmp) / "run" / "generations.csv", newline="") as f:
-            for row in csv.DictReader(f):
-                gen_of_trial += [int(row["generation"])] * (int(row["trials"]) - len(gen_of_trial))
-    return robot.records, status, gen_of_trial
+            return type(exc).__name__
 
 
-def job(args: tuple) -> dict:
-    label, seed, budget, heading_tol, threshold = args
+def job(a) -> dict:
+    """One learner with one setting on one robot: its checkpoints' true values (cm)."""
+    label, settings, robot_id, budget, check_every, eval_strokes, tol, seed = a
     from onearm.baselines import LEARNERS as BASELINES
-    from onearm.baselines.common import trials_to_success
+    from onearm.baselines.common import RecordingRobot, true_value
 
-    kind, what = LEARNERS[label]
+    kind = LEARNERS[label][0]
     t0 = time.perf_counter()
-    gens: list[int] = []
-    if kind == "onearm":
-        records, status, gens = run_onearm(what, seed, budget, heading_tol)
-    else:
-        records = BASELINES[what](_robot(seed), budget, np.random.default_rng(seed), heading_tol)
-        status = "budget"
-    hit = trials_to_success(records, threshold, heading_tol)
-    best, curve = -np.inf, []
-    for r in records:
-        if abs(r.true_dheading_deg) <= heading_tol:
-            best = max(best, r.true_dx_cm)
-        curve.append(best)
-    curve += [best] * (budget - len(curve))  # a stopped learner keeps what it found
-    return {"label": label, "seed": seed, "trials": hit, "status": status,
-            "generation": gens[hit - 1] if hit and hit <= len(gens) else None,
-            "strokes": len(records), "final_true_dx": records[-1].true_dx_cm,
-            "best_true_dx": best, "curve": curve, "wall_s": time.perf_counter() - t0}
+    robot = make_robot(robot_id)
+    rec = RecordingRobot(robot, budget, check_every, eval_strokes)
+    try:
+        if kind == "onearm":
+            status = _run_onearm(rec, {**LEARNERS[label][1], **settings}, robot_id, budget, tol)
+        else:
+            rng = np.random.default_rng([seed, robot_id, list(LEARNERS).index(label)])
+            BASELINES[kind](rec, budget, rng, tol, **settings)
+            status = "budget"
+        while len(rec.checks) < budget // check_every:  # stopped early: keeps its incumbent
+            rec.records.append(rec.records[-1])
+            rec._check()
+    finally:
+        robot.close()
+    return {"label": label, "settings": settings, "robot": robot_id, "status": status,
+            "checks": [t for t, _ in rec.checks],
+            "value": [float(np.mean([true_value(o, tol) for o in outs]))
+                      for _, outs in rec.checks],
+            "strokes": len(rec.records), "wall_s": time.perf_counter() - t0}
 
 
-def summarize(results: list[dict], labels: list[str], budget: int, seeds: int) -> str:
-    lines = ["| learner | successes / seeds | median trials to 90% | p25 | p75 | "
-             "median generations to 90% | median final true dx cm | median best true dx cm | "
-             "stopped early |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+# -- statistics --------------------------------------------------------------------------
+def boot_median(v, rng, n=2000) -> tuple[float, float, float]:
+    v = np.asarray(v, dtype=float)
+    idx = rng.integers(0, len(v), size=(n, len(v)))
+    meds = np.median(v[idx], axis=1)
+    return float(np.median(v)), float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
 
-    def fmt(v: float) -> str:
-        return f">{budget}" if v > budget else f"{v:.0f}"
 
+def fraction_curves(results, best_of) -> dict[str, np.ndarray]:
+    out: dict[str, list] = {}
+    for r in results:
+        out.setdefault(r["label"], []).append(np.asarray(r["value"]) / best_of[r["robot"]])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def summarize(results, labels, best_of, budget, check_every, rng) -> str:
+    curves = fraction_curves(results, best_of)
+    checks = np.arange(1, budget // check_every + 1) * check_every
+
+    def fmt_t(v):
+        return f">{budget}" if not np.isfinite(v) else f"{v:.0f}"
+
+    lines = ["| learner | settings | trials until reliably good, median [95 % CI] | never "
+             "reliably good | quality after 20 trials | after 50 | after 100 |",
+             "|---|---|---|---:|---|---|---|"]
     for label in labels:
-        rs = [r for r in results if r["label"] == label]
-        t = np.array([r["trials"] if r["trials"] else budget + 1 for r in rs], dtype=float)
-        ok = sum(r["trials"] is not None for r in rs)
-        g = [r["generation"] for r in rs if r["generation"] is not None]
-        gmed = f"{np.median(g):.0f} (of successes)" if g else ""
-        early = sum(r["strokes"] < budget for r in rs)
-        lines.append(
-            f"| {label} | {ok}/{len(rs)} | {fmt(np.median(t))} | {fmt(np.percentile(t, 25))} | "
-            f"{fmt(np.percentile(t, 75))} | {gmed} | "
-            f"{np.median([r['final_true_dx'] for r in rs]):.2f} | "
-            f"{np.median([r['best_true_dx'] for r in rs]):.2f} | {early} |")
+        c = curves[label]
+        ok = c >= 0.9
+        t = np.where(ok.any(axis=1), checks[np.argmax(ok, axis=1)], np.inf)
+        m, lo, hi = boot_median(t, rng)
+        cells = []
+        for at in (20, 50, 100):
+            if at > budget:
+                cells.append("")
+                continue
+            q = c[:, list(checks).index(at)] if at in checks else c[:, -1]
+            qm, ql, qh = boot_median(q, rng)
+            cells.append(f"{qm:.2f} [{ql:.2f}, {qh:.2f}]")
+        s = next(r["settings"] for r in results if r["label"] == label)
+        lines.append(f"| {label} | {json.dumps(s) if s else 'defaults'} | {fmt_t(m)} "
+                     f"[{fmt_t(lo)}, {fmt_t(hi)}] | {100 * np.mean(~ok.any(axis=1)):.0f} % | "
+                     + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def plot(results: list[dict], labels: list[str], threshold: float, best: float,
-         path: Path) -> None:
+def plot(results, labels, best_of, budget, check_every, path: Path, rng) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(10, 4.8))
+    curves = fraction_curves(results, best_of)
+    checks = np.arange(1, budget // check_every + 1) * check_every
+    fig, ax = plt.subplots(figsize=(10.5, 5))
     for label in labels:
-        c = np.array([r["curve"] for r in results if r["label"] == label], dtype=float)
-        c = np.where(np.isfinite(c), c, np.nan)
-        with np.errstate(all="ignore"):
-            med = np.nanmedian(c, axis=0)
-        ax.plot(np.arange(1, c.shape[1] + 1), med, label=label)
-    ax.axhline(threshold, color="k", ls="--", lw=1, label=f"90% of grid best ({threshold:.2f} cm)")
-    ax.axhline(best, color="k", ls=":", lw=1, label=f"grid best ({best:.2f} cm)")
-    ax.set_xlabel("trials (strokes, probes included)")
-    ax.set_ylabel("best true dx so far, cm (heading in tolerance)")
-    ax.set_title("Crawl learning on the MuJoCo robot: median over seeds")
+        c = curves[label]
+        band = np.array([boot_median(c[:, k], rng, 500) for k in range(c.shape[1])])
+        (line,) = ax.plot(checks, band[:, 0], label=label, lw=2 if "onearm" in label else 1.2)
+        ax.fill_between(checks, band[:, 1], band[:, 2], color=line.get_color(), alpha=0.15)
+    ax.axhline(0.9, color="k", ls="--", lw=1, label="reliably good: 0.9 of the robot's best")
+    ax.set_xlabel("trials (strokes the learner made, exploration and probes included)")
+    ax.set_ylabel("incumbent's true quality / robot's best")
+    ax.set_title("Crawl learning on held-out simulated robots: median and bootstrap 95 % band")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -197,54 +279,83 @@ def plot(results: list[dict], labels: list[str], threshold: float, best: float,
     os.replace(tmp, path)
 
 
-def _commit() -> str:
-    import subprocess
-
-    try:
-        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def main() -> None:
+# -- main --------------------------------------------------------------------------------
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--budget", type=int, default=150)
+    ap.add_argument("--seed", type=int, default=0, help="picks the robots and learners' draws")
+    ap.add_argument("--robots", type=int, default=100, help="held-out robots")
+    ap.add_argument("--tune-robots", type=int, default=6)
+    ap.add_argument("--budget", type=int, default=100, help="trials per run")
+    ap.add_argument("--check-every", type=int, default=5)
+    ap.add_argument("--eval-strokes", type=int, default=2)
     ap.add_argument("--heading-tol", type=float, default=2.0)
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--learners", nargs="*", default=None,
-                    help="substrings of learner labels to run (default: all)")
-    ap.add_argument("--figure", default=str(ROOT / "docs" / "img" / "crawl_learning.png"))
-    ap.add_argument("--json", default=None, help="also write every run's result here")
-    args = ap.parse_args()
-    labels = [k for k in LEARNERS
-              if not args.learners or any(s.lower() in k.lower() for s in args.learners)]
+    ap.add_argument("--grid-step", type=float, default=5.0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--quick", action="store_true",
+                    help="a smoke run (about 2 minutes): 4 robots, 1 tuning robot, budget 30, "
+                    "2 candidates, 1 evaluation stroke")
+    ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "img" / "crawl_learning.png")
+    ap.add_argument("--json", type=Path, help="also write every run's result here")
+    args = ap.parse_args(argv)
+    n_cand = 4
+    if args.quick:
+        args.robots, args.tune_robots, args.budget, n_cand, args.eval_strokes = 4, 1, 30, 2, 1
+    if args.budget % args.check_every:
+        ap.error("--budget must be a multiple of --check-every")
     t0 = time.perf_counter()
-    best = grid_best(args.heading_tol)
-    threshold = 0.9 * best["dx_cm"]
-    print(f"command: {' '.join([Path(sys.executable).name, *sys.argv])}")
-    print(f"commit: {_commit()}, sim files {_sim_key()}")
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.processor() or ''}"
-          f" Python {platform.python_version()}, {args.jobs} processes")
-    print(f"grid best (step {best['grid_step_deg']:g} deg, {best['strokes']} strokes, "
-          f"|true heading| <= {args.heading_tol:g} deg): shoulder {best['shoulder_deg']:g}, "
-          f"elbow {best['elbow_deg']:g}, true dx {best['dx_cm']:.2f} cm; threshold "
-          f"{threshold:.2f} cm")
-    print(f"seeds 0..{args.seeds - 1}, budget {args.budget} strokes per run (probes "
-          f"included), failures counted as >{args.budget}\n")
-    jobs = [(lb, s, args.budget, args.heading_tol, threshold)
-            for lb in labels for s in range(args.seeds)]
-    with ProcessPoolExecutor(max_workers=args.jobs) as ex:
-        results = list(ex.map(job, jobs))
-    print(summarize(results, labels, args.budget, args.seeds))
-    statuses = {lb: sorted({r["status"] for r in results if r["label"] == lb}) for lb in labels}
-    print("\nhow runs ended: " + "; ".join(f"{lb}: {', '.join(s)}" for lb, s in statuses.items()))
-    plot(results, labels, threshold, best["dx_cm"], Path(args.figure))
+    rng = np.random.default_rng(args.seed)
+    held = [args.seed * 1000 + k for k in range(args.robots)]
+    tune = [10000 + args.seed * 1000 + k for k in range(args.tune_robots)]
+    run_args = (args.budget, args.check_every, args.eval_strokes, args.heading_tol, args.seed)
+    with ProcessPoolExecutor(args.workers) as pool:
+        variants = {json.dumps(_variant_kw(i), sort_keys=True) for i in held + tune}
+        bests = {v: grid_best(json.loads(v), args.grid_step, args.heading_tol, pool)
+                 for v in sorted(variants)}
+        best_of = {i: bests[json.dumps(_variant_kw(i), sort_keys=True)]["dx_cm"]
+                   for i in held + tune}
+        t_grid = time.perf_counter() - t0
+        # tuning: each candidate on the tuning robots
+        todo = [(lb, cand, i) + run_args for lb, (_, _, cands) in LEARNERS.items()
+                for cand in cands[:n_cand] for i in tune]
+        tuned = {lb: {} for lb in LEARNERS}
+        for r in pool.map(job, todo):
+            score = np.mean(np.asarray(r["value"]) / best_of[r["robot"]])
+            tuned[r["label"]].setdefault(json.dumps(r["settings"], sort_keys=True), []).append(score)
+        choice = {lb: (json.loads(max(tuned[lb], key=lambda k: np.mean(tuned[lb][k])))
+                       if tuned[lb] else {}) for lb in LEARNERS}
+        t_tune = time.perf_counter() - t0 - t_grid
+        results = list(pool.map(job, [(lb, choice[lb], i) + run_args
+                                      for lb in LEARNERS for i in held]))
+    wall = time.perf_counter() - t0
+    labels = list(LEARNERS)
+    sim = "variants" if any(_variant_kw(0)) else "one model, robots differ by noise and start pose"
+    print(f"command: python {' '.join(sys.argv)}")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, {args.workers} workers; simulator files "
+          f"{_sim_key({})} ({sim})")
+    b = next(iter(bests.values()))
+    print(f"robot's best (grid step {args.grid_step:g} deg, {b['strokes']} strokes, |true heading| "
+          f"<= {args.heading_tol:g} deg): " + "; ".join(
+              f"{bb['dx_cm']:.2f} cm at {bb['shoulder_deg']:g}/{bb['elbow_deg']:g} deg"
+              for bb in bests.values()))
+    print(f"{len(held)} held-out robots, {len(tune)} tuning robots, {n_cand} candidate settings "
+          f"per tuned learner, budget {args.budget} trials, checkpoint every "
+          f"{args.check_every} trials ({args.eval_strokes} evaluation strokes)\n")
+    print(summarize(results, labels, best_of, args.budget, args.check_every, rng))
+    print("\ntuning (mean quality over the checkpoints, tuning robots): " + "; ".join(
+        f"{lb.split(',')[0].split(' (')[0]}: " + ", ".join(
+            f"{k} {np.mean(v):.2f}" for k, v in tuned[lb].items())
+        for lb in labels if tuned[lb]))
+    ends = {lb: sorted({r["status"] for r in results if r["label"] == lb}) for lb in labels}
+    print("how runs ended: " + "; ".join(f"{lb.split(',')[0]}: {', '.join(s)}"
+                                          for lb, s in ends.items()))
+    plot(results, labels, best_of, args.budget, args.check_every, args.figure, rng)
     if args.json:
-        Path(args.json).write_text(json.dumps(results))
-    print(f"\nwall time {time.perf_counter() - t0:.0f} s; figure {args.figure}")
+        args.json.write_text(json.dumps(results))
+    print(f"\nwall time {wall:.0f} s (grid {t_grid:.0f} s, tuning {t_tune:.0f} s); figure "
+          f"{args.figure.relative_to(ROOT) if args.figure.is_relative_to(ROOT) else args.figure}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,4 +1,5 @@
-"""Baselines (Q-learning, CMA-ES, random search): small budgets on the MuJoCo robot."""
+"""Baselines (Q-learning, CMA-ES, random search, (1+1)-ES, TPE, the no-network control):
+small budgets on the MuJoCo robot."""
 
 from __future__ import annotations
 
@@ -51,6 +52,8 @@ class CountingRobot:
 
 
 def _run(name: str, seed: int = 3, blind: bool = False):
+    if name == "bayesopt":
+        pytest.importorskip("optuna")
     robot = CountingRobot(seed, blind)
     recs = LEARNERS[name](robot, BUDGET, np.random.default_rng(seed), 2.0)
     return robot, recs
@@ -106,3 +109,20 @@ def test_reward_and_success_rule():
             StrokeRecord(3, 0, 0, 0.0, 0.0, 4.2, -1.9)]
     assert trials_to_success(recs, 4.18, 2.0) == 3  # true fields only, heading in tolerance
     assert trials_to_success(recs[:2], 4.18, 2.0) is None
+
+
+@pytest.mark.parametrize("name", ["oneplusone", "control", "cmaes"])
+def test_checkpoints_are_invisible_to_the_learner(name):
+    plain = LEARNERS[name](CountingRobot(4), BUDGET, np.random.default_rng(4), 2.0)
+    rec = RecordingRobot(CountingRobot(4), BUDGET, check_every=5, eval_strokes=2)
+    checked = LEARNERS[name](rec, BUDGET, np.random.default_rng(4), 2.0)
+    assert [r.to_dict() for r in checked] == [r.to_dict() for r in plain]
+    assert [t for t, _ in rec.checks] == [5, 10] and all(len(o) == 2 for _, o in rec.checks)
+    assert rec.incumbent is not None and rec.robot.calls == BUDGET + 4
+
+
+def test_q_learning_has_cs188_settings():
+    from onearm.baselines import qlearning
+
+    assert qlearning.BINS == (9, 13)
+    assert (qlearning.EPSILON, qlearning.GAMMA, qlearning.ALPHA) == (0.5, 0.8, 0.8)

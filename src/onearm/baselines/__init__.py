@@ -9,12 +9,17 @@ strokes, learning only from each stroke's *measured* motion (``dx_cm``,
 * :mod:`.qlearning` tabular Q-learning over discretized (shoulder, elbow) poses, in the
   style of the Berkeley CS188 crawler;
 * :mod:`.cmaes` CMA-ES (the ``cma`` package) over the two normalized angles;
-* :mod:`.random_search` uniform random strokes, keeping the best measured.
+* :mod:`.random_search` uniform random strokes, keeping the best measured;
+* :mod:`.oneplusone` a (1+1) evolution strategy with the 1/5 success rule;
+* :mod:`.bayesopt` Bayesian optimization (optuna's TPE sampler);
+* :mod:`.control` the no-network control: onearm's exploration, then a (1+1)-ES.
+
+Each keeps ``RecordingRobot.incumbent``: the stroke it would make if asked now.
 """
 
 from __future__ import annotations
 
-from onearm.baselines import cmaes, qlearning, random_search
+from onearm.baselines import bayesopt, cmaes, control, oneplusone, qlearning, random_search
 from onearm.baselines.common import (
                                 Learner,
                                 RecordingRobot,
@@ -25,7 +30,8 @@ from onearm.baselines.common import (
 
 #: name -> ``run`` function of each baseline.
 LEARNERS: dict[str, Learner] = {"qlearning": qlearning.run, "cmaes": cmaes.run,
-                                "random": random_search.run}
+                                "random": random_search.run, "oneplusone": oneplusone.run,
+                                "bayesopt": bayesopt.run, "control": control.run}
 
 __all__ = ["LEARNERS", "RecordingRobot", "StrokeRecord", "measured_reward",
            "trials_to_success"]

@@ -1,9 +1,10 @@
 """CMA-ES (Hansen's ``cma`` package) over the two servo angles.
 
 Search space: (shoulder, elbow) normalized to [0, 1] over ``robot.limits_deg``, bounded
-there (``cma``'s ``bounds`` option). Start: the centre of the box, step size
-``sigma0 = 0.25`` (a quarter of each servo's range), the default population for n = 2
-(6 strokes per generation). Objective, minimized: ``-measured_reward`` (measured dx minus
+there (``cma``'s ``bounds`` option). Start: :data:`~.common.USER_START` (where a user
+would start, not the centre of the box, where no stroke moves the robot), step size
+``sigma0`` (default 0.25, a quarter of each servo's range), population ``popsize``
+(default 6, cma's own for n = 2). The incumbent is the distribution's mean. Objective, minimized: ``-measured_reward`` (measured dx minus
 the heading penalty; see :func:`~.common.measured_reward`); every evaluation is one
 stroke, counted. ``cma`` is seeded from the run's generator (option ``seed``), so a seed
 gives the same strokes. When the budget ends in the middle of a generation the partial
@@ -15,10 +16,12 @@ from __future__ import annotations
 import numpy as np
 
 from onearm.baselines.common import (
+    USER_START,
     BudgetExhausted,
-    RecordingRobot,
     StrokeRecord,
     measured_reward,
+    recording,
+    to_deg,
 )
 from onearm.errors import require
 from onearm.robots.base import Robot
@@ -27,30 +30,27 @@ SIGMA0 = 0.25
 
 
 def run(robot: Robot, budget: int, rng: np.random.Generator,
-        heading_tol_deg: float = 2.0, sigma0: float = SIGMA0) -> list[StrokeRecord]:
+        heading_tol_deg: float = 2.0, sigma0: float = SIGMA0, popsize: int = 6,
+        start=USER_START) -> list[StrokeRecord]:
     """CMA-ES for at most ``budget`` strokes on ``robot``; returns every stroke's record."""
-    cma = require("cma", "baselines")
-    rec = RecordingRobot(robot, budget)
-    lo, hi = rec.limits_deg[:, 0], rec.limits_deg[:, 1]
-    es = cma.CMAEvolutionStrategy(
-        [0.5, 0.5], sigma0,
-        {"bounds": [0.0, 1.0], "seed": int(rng.integers(1, 2**31 - 1)), "verbose": -9,
-         "tolfun": 0.0, "tolflatfitness": 10**9, "tolx": 0.0, "tolstagnation": 10**9,
-         "maxfevals": budget})
+    cma = require("cma", "bench")
+    rec = recording(robot, budget)
+    opts = {"bounds": [0.0, 1.0], "verbose": -9, "popsize": int(popsize),
+            "tolfun": 0.0, "tolflatfitness": 10**9, "tolx": 0.0, "tolstagnation": 10**9,
+            "maxfevals": 10**9}
+    es = cma.CMAEvolutionStrategy(list(start), sigma0,
+                                  {**opts, "seed": int(rng.integers(1, 2**31 - 1))})
+    rec.incumbent = to_deg(rec, start)
     try:
         while True:
             xs = es.ask()
-            fs = []
-            for x in xs:
-                u = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-                fs.append(-measured_reward(rec.perform(lo + (hi - lo) * u), heading_tol_deg))
+            fs = [-measured_reward(rec.perform(to_deg(rec, x)), heading_tol_deg) for x in xs]
             es.tell(xs, fs)
-            if es.stop() and not es.stop().keys() <= {"maxfevals"}:
+            rec.incumbent = to_deg(rec, es.mean)
+            if es.stop():
                 # converged (sigma collapsed): restart around the best seen, as IPOP would
-                es = cma.CMAEvolutionStrategy(
-                    list(es.result.xbest), sigma0,
-                    {"bounds": [0.0, 1.0], "seed": int(rng.integers(1, 2**31 - 1)),
-                     "verbose": -9, "maxfevals": budget})
+                es = cma.CMAEvolutionStrategy(list(es.result.xbest), sigma0,
+                                              {**opts, "seed": int(rng.integers(1, 2**31 - 1))})
     except BudgetExhausted:
         pass
     return rec.records

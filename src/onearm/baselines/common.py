@@ -43,14 +43,36 @@ class RecordingRobot:
     """Wraps a robot: counts and records every stroke; refuses strokes beyond ``budget``.
 
     Anything else (``limits_deg``, ``n_servos``, state, ``close``) is the wrapped robot's.
+
+    A learner keeps ``incumbent`` (degrees) up to date: the stroke it would make if asked
+    to crawl now. With ``check_every`` > 0, after every ``check_every``-th stroke the
+    incumbent is made ``eval_strokes`` times and the robot is put back exactly as it was
+    (its state, sensor noise included): the learner never sees those strokes, and
+    ``checks`` holds (trial, [Outcome, ...]) for each checkpoint.
     """
 
-    def __init__(self, robot: Robot, budget: int | None = None):
+    def __init__(self, robot: Robot, budget: int | None = None, check_every: int = 0,
+                 eval_strokes: int = 2):
         self.robot = robot
         self.budget = budget
         self.records: list[StrokeRecord] = []
         self.n_servos = robot.n_servos
         self.limits_deg = np.asarray(robot.limits_deg, dtype=float)
+        self.incumbent: np.ndarray | None = None
+        self.check_every, self.eval_strokes = check_every, eval_strokes
+        self.checks: list[tuple[int, list[Outcome]]] = []
+
+    def _check(self) -> None:
+        inc = self.incumbent
+        if inc is None:  # no incumbent yet: the stroke just made
+            r = self.records[-1]
+            inc = np.array([r.shoulder_deg, r.elbow_deg])
+        inc = np.clip(np.asarray(inc, dtype=float), self.limits_deg[:, 0],
+                      self.limits_deg[:, 1])
+        state = self.robot.get_state()
+        outs = [self.robot.perform(inc) for _ in range(self.eval_strokes)]
+        self.robot.set_state(state)
+        self.checks.append((len(self.records), outs))
 
     @property
     def left(self) -> int | None:
@@ -65,6 +87,8 @@ class RecordingRobot:
         self.records.append(StrokeRecord(
             len(self.records) + 1, float(cmd[0]), float(cmd[1]), float(o.dx_cm),
             float(o.dheading_deg), float(o.true_dx_cm), float(o.true_dheading_deg)))
+        if self.check_every and len(self.records) % self.check_every == 0:
+            self._check()
         return o
 
     def get_state(self) -> dict[str, Any]:
@@ -77,6 +101,30 @@ class RecordingRobot:
         self.robot.close()
 
 
+def recording(robot: Robot, budget: int) -> RecordingRobot:
+    """``robot`` itself if it already records (the benchmark's, with its checkpoints), else
+    a new :class:`RecordingRobot` with ``budget``."""
+    return robot if isinstance(robot, RecordingRobot) else RecordingRobot(robot, budget)
+
+
+def to_unit(rec: RecordingRobot, angles_deg) -> np.ndarray:
+    """Angles (degrees) as fractions of each servo's range."""
+    lo, hi = rec.limits_deg[:, 0], rec.limits_deg[:, 1]
+    return (np.asarray(angles_deg, dtype=float) - lo) / (hi - lo)
+
+
+def to_deg(rec: RecordingRobot, u) -> np.ndarray:
+    """Fractions of each servo's range (clipped to [0, 1]) as angles, degrees."""
+    lo, hi = rec.limits_deg[:, 0], rec.limits_deg[:, 1]
+    return lo + (hi - lo) * np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+
+
+#: Where a user starts a local search: the arm raised well back and the elbow bent down
+#: towards the floor, a stroke that pushes (not the centre of the box, where the tip
+#: stays in the air and no stroke moves the robot), in fractions of each servo's range.
+USER_START = (0.7, 0.8)
+
+
 def measured_reward(outcome: Outcome, heading_tol_deg: float) -> float:
     """Reward of a stroke from its measurement only: measured dx (cm) minus
     ``HEADING_COST_CM_PER_DEG`` per degree of measured |heading change| beyond the
@@ -85,6 +133,13 @@ def measured_reward(outcome: Outcome, heading_tol_deg: float) -> float:
     if not (math.isfinite(dx) and math.isfinite(dh)):
         return -math.inf
     return dx - HEADING_COST_CM_PER_DEG * max(0.0, abs(dh) - heading_tol_deg)
+
+
+def true_value(outcome: Outcome, heading_tol_deg: float) -> float:
+    """:func:`measured_reward` of the ground truth: true dx (cm) minus 1 cm per degree of
+    true |heading change| beyond the tolerance. The benchmark's quality of a stroke."""
+    return float(outcome.true_dx_cm) - HEADING_COST_CM_PER_DEG * max(
+        0.0, abs(float(outcome.true_dheading_deg)) - heading_tol_deg)
 
 
 def success(r: StrokeRecord, threshold_cm: float, heading_tol_deg: float) -> bool:

@@ -10,18 +10,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from onearm.baselines.common import BudgetExhausted, RecordingRobot, StrokeRecord
+from onearm.baselines.common import (
+    BudgetExhausted,
+    StrokeRecord,
+    measured_reward,
+    recording,
+)
 from onearm.robots.base import Robot
 
 
 def run(robot: Robot, budget: int, rng: np.random.Generator,
         heading_tol_deg: float = 2.0) -> list[StrokeRecord]:
     """``budget`` uniform random strokes on ``robot``; returns every stroke's record."""
-    rec = RecordingRobot(robot, budget)
+    rec = recording(robot, budget)
     lo, hi = rec.limits_deg[:, 0], rec.limits_deg[:, 1]
+    best = -np.inf
     try:
         while True:
-            rec.perform(rng.uniform(lo, hi))
+            a = rng.uniform(lo, hi)
+            r = measured_reward(rec.perform(a), heading_tol_deg)
+            if r > best:
+                best, rec.incumbent = r, a
     except BudgetExhausted:
         pass
     return rec.records
