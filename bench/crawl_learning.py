@@ -37,6 +37,7 @@ learning curve) is then scored on the held-out robots. Defaults are shown untune
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import inspect
 import json
@@ -62,6 +63,9 @@ LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     "onearm, defaults": ("onearm", {}, []),
     "onearm, tuned": ("onearm", {}, [{}, {"lr": 0.1}, {"lr": 0.01},
                                      {"explore_strokes": 8}]),
+    "onearm from the user's start, no exploration (tuned)": (
+        "onearm", {"explore_strokes": 0, "from_user_start": True},
+        [{}, {"lr": 0.1}, {"lr": 0.01}, {"trust_region": False}]),
     "paper: H20 plain gd, no exploration (tuned lr)": (
         "onearm", PAPER, [{"lr": 0.03}, {"lr": 0.1}, {"lr": 0.3}, {"lr": 1.0}]),
     "Bayesian optimization, optuna TPE (tuned)": (
@@ -81,6 +85,10 @@ LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
         "control", {}, [{"sigma": 0.05}, {"sigma": 0.1}, {"sigma": 0.2},
                         {"sigma": 0.1, "n_explore": 8}]),
 }
+
+#: Each baseline's random stream (its index here, fixed whatever learners are run).
+STREAMS = [lb for lb in LEARNERS if not lb.startswith("onearm from")] + [
+    lb for lb in LEARNERS if lb.startswith("onearm from")]
 
 
 # -- robots ------------------------------------------------------------------------------
@@ -151,10 +159,24 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
     from onearm.factory import make_angle_map, make_task
     from onearm.learner.loop import train
 
+    settings = dict(settings)
+    from_start = settings.pop("from_user_start", False)
     cfg = RunConfig.from_dict(dict(robot="sim", task="crawl", required_dx_cm="max",
                                    heading_tolerance_deg=tol, seed=robot_id,
                                    max_generations=10 * budget, patience=budget, **settings))
     amap = make_angle_map(cfg, rec)
+    root = "/dev/shm" if os.path.isdir("/dev/shm") else None
+    tmp_dir = tempfile.TemporaryDirectory(dir=root)
+    if from_start:  # the network starts at the stroke the local searchers start from
+        from onearm.baselines.common import USER_START
+        from onearm.learner.explore import fit_outputs
+        from onearm.studies.batched import initial
+
+        net, x = initial(cfg.hidden, robot_id)
+        fit_outputs(net, x, np.asarray(USER_START))
+        start = Path(tmp_dir.name) / "start.json"
+        start.write_text(net.to_json())
+        cfg = dataclasses.replace(cfg, init_network=str(start))
     task = make_task(cfg, amap, rec)
     error, row = task.error, task.row
     last = [None]
@@ -168,8 +190,7 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
         return row(outcome)
 
     task.error, task.row = error_of, incumbent_row
-    root = "/dev/shm" if os.path.isdir("/dev/shm") else None
-    with tempfile.TemporaryDirectory(dir=root) as tmp:
+    with tmp_dir as tmp:
         try:
             return train(cfg, Path(tmp) / "run", parts=(amap, rec, task)).status
         except BudgetExhausted:
@@ -192,7 +213,7 @@ def job(a) -> dict:
         if kind == "onearm":
             status = _run_onearm(rec, {**LEARNERS[label][1], **settings}, robot_id, budget, tol)
         else:
-            rng = np.random.default_rng([seed, robot_id, list(LEARNERS).index(label)])
+            rng = np.random.default_rng([seed, robot_id, STREAMS.index(label)])
             BASELINES[kind](rec, budget, rng, tol, **settings)
             status = "budget"
         while len(rec.checks) < budget // check_every:  # stopped early: keeps its incumbent
@@ -294,6 +315,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="a smoke run (about 2 minutes): 4 robots, 1 tuning robot, budget 30, "
                     "2 candidates, 1 evaluation stroke")
+    ap.add_argument("--learners", nargs="*", help="only learners whose label contains one "
+                    "of these (default: all)")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "img" / "crawl_learning.png")
     ap.add_argument("--json", type=Path, help="also write every run's result here")
     args = ap.parse_args(argv)
@@ -302,6 +325,9 @@ def main(argv=None) -> int:
         args.robots, args.tune_robots, args.budget, n_cand, args.eval_strokes = 4, 1, 30, 2, 1
     if args.budget % args.check_every:
         ap.error("--budget must be a multiple of --check-every")
+    if args.learners:
+        for lb in [lb for lb in LEARNERS if not any(s in lb for s in args.learners)]:
+            del LEARNERS[lb]
     t0 = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     held = [args.seed * 1000 + k for k in range(args.robots)]
