@@ -178,14 +178,23 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
         start.write_text(net.to_json())
         cfg = dataclasses.replace(cfg, init_network=str(start))
     task = make_task(cfg, amap, rec)
+    from onearm.baselines.common import measured_reward
+
     error, row = task.error, task.row
-    last = [None]
+    last, explored = [None], [None, -np.inf]  # this stroke; best exploration stroke
 
     def error_of(outcome):  # of the stroke just made: a generation's or an exploration's
         last[0] = np.array([rec.records[-1].shoulder_deg, rec.records[-1].elbow_deg])
+        if explored is not None:  # exploring: the incumbent is the best stroke so far,
+            f = measured_reward(outcome, tol)  # which is where the network will start
+            if f > explored[1]:
+                explored[:] = [last[0], f]
+                rec.incumbent = last[0]
         return error(outcome)
 
     def incumbent_row(outcome):  # once per generation, after its stroke's error
+        nonlocal explored
+        explored = None
         rec.incumbent = last[0]  # the network's stroke (commanded; reached angles differ)
         return row(outcome)
 
@@ -233,7 +242,9 @@ def boot_median(v, rng, n=2000) -> tuple[float, float, float]:
     v = np.asarray(v, dtype=float)
     idx = rng.integers(0, len(v), size=(n, len(v)))
     meds = np.median(v[idx], axis=1)
-    return float(np.median(v)), float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
+    with np.errstate(invalid="ignore"):  # inf medians (never reliably good) give inf/nan
+        lo, hi = np.percentile(meds, [2.5, 97.5])
+    return float(np.median(v)), float(lo), float(hi)
 
 
 def fraction_curves(results, best_of) -> dict[str, np.ndarray]:
