@@ -11,6 +11,7 @@ from onearm.studies.batched import (
     STATUS,
     VECTOR_OPTIMIZERS,
     VECTOR_SCHEDULES,
+    not_vectorized,
     run_group,
     vectorizable,
 )
@@ -68,8 +69,42 @@ def test_runs_in_a_batch_do_not_interact():
         assert np.array_equal(one.error_deg[0], both.error_deg[i])
 
 
-def test_lm_and_other_robots_are_not_vectorized():
-    assert not vectorizable("kinematic", "target", "lm", "constant")
-    assert not vectorizable("sim", "crawl", "gd", "constant")
+def test_lm_other_robots_and_unmodelled_settings_are_not_vectorized():
+    assert vectorizable(RunConfig(hidden=7, lr=3.0, input_mode="random", schedule="bold"))
+    assert not vectorizable(RunConfig(optimizer="lm"))
+    assert not vectorizable(RunConfig(robot="sim", task="crawl"))
+    assert "explore_strokes 4" in not_vectorized(RunConfig(explore_strokes=4))
+    assert not vectorizable(RunConfig(trust_region=True))
+    assert not vectorizable(RunConfig(probe_step=0.1))
     with pytest.raises(ValueError):
         run_group(2, [0], [0.5], [1.0], optimizer="lm")
+
+
+@pytest.mark.parametrize("optimizer,schedule", [("gd", "constant"), ("momentum", "exp"),
+                                                ("adam", "bold")])
+def test_random_input_mode_equals_learn_train(tmp_path, optimizer, schedule):
+    opts = dict(optimizer=optimizer, schedule=schedule, max_generations=MAX_G,
+                input_mode="random")
+    seeds, lrs = [3, 11, 3], [0.9, 0.2, 0.4]
+    res = run_group(4, seeds, lrs, TOLS, **opts)
+    for i, (seed, lr) in enumerate(zip(seeds, lrs)):
+        for j, tol in enumerate(TOLS):
+            r = train(RunConfig(hidden=4, seed=seed, lr=lr, tolerance=tol, **opts),
+                      tmp_path / f"{i}-{j}")
+            assert (STATUS[res.status[i, j]], res.generations[i, j]) == (r.status,
+                                                                        r.generations)
+            assert res.angles_deg[i, j].tolist() == r.angles_deg
+            assert res.error_deg[i, j].tolist() == r.error
+
+
+def test_random_input_mode_draws_a_new_input_every_generation(tmp_path):
+    from onearm.learner.runlog import read_rows
+
+    fixed = train(RunConfig(seed=1, max_generations=30), tmp_path / "f")
+    rand = train(RunConfig(seed=1, max_generations=30, input_mode="random"), tmp_path / "r")
+    xs_fixed = {r["input"] for r in read_rows(fixed.run_dir)}
+    xs = [float(r["input"]) for r in read_rows(rand.run_dir)]
+    assert len(xs_fixed) == 1 and len(set(xs)) == len(xs) > 1
+    assert all(0 <= v < 1 for v in xs)
+    # generation 1 is the same under both readings (the same first draw)
+    assert xs[0] == float(next(iter(xs_fixed)))

@@ -59,6 +59,8 @@ BAD = [
     (["--optimizer", "sgdx"], "optimizer 'sgdx' is unknown"),
     (["--schedule", "wavy"], "schedule 'wavy' is unknown"),
     (["--angle-range", "wide"], "--angle-range 'wide' is unknown"),
+    (["--input-mode", "noisy"], "--input-mode 'noisy' is unknown"),
+    (["--input-mode", "random", "--input", "0.5"], "drop --input"),
 ]
 
 

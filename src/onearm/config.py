@@ -47,6 +47,9 @@ def hidden_warning(config: "RunConfig") -> str | None:
         return None
     return (f"warning: hidden {config.hidden} is above {WARN_HIDDEN}, where runs saturate: "
             f"{HIDDEN_WHY}; H = 2..40 learns fastest, a smaller --lr helps")
+
+
+INPUT_MODES = ("fixed", "random", "motion")
 TASKS = ("target", "crawl", "turn")
 GRADIENTS = ("model", "fd", "spsa")
 
@@ -81,9 +84,24 @@ def parse_whole(text: str) -> int:
         raise ValueError(f"{text!r} is not a whole number") from None
 
 
-def parse_distance(text: str) -> float | str:
-    """``--distance``: a number of cm, or ``max``."""
+def parse_range(text: str) -> list[float]:
+    """``LOW:HIGH`` -> [low, high] (checked by :meth:`RunConfig.validate`)."""
+    low, sep, high = text.partition(":")
+    if not sep:
+        raise ValueError(f"{text!r} is not a range: give LOW:HIGH, e.g. 1:4")
+    return [parse_number(low), parse_number(high)]
+
+
+def parse_distance(text: str) -> float | str | list[float]:
+    """``--distance``: a number of cm, ``max``, or a range ``LOW:HIGH`` (the motion input)."""
+    if ":" in text:
+        return parse_range(text)
     return "max" if text == "max" else parse_number(text)
+
+
+def parse_turn(text: str) -> float | list[float]:
+    """``--turn``: degrees per stroke, or a range ``LOW:HIGH`` (``--turn=-4:-1``)."""
+    return parse_range(text) if ":" in text else parse_number(text)
 
 
 def setting(flag: str, *, parse: Callable[[str], Any] = str, metavar: Any = None,
@@ -177,6 +195,23 @@ class RunConfig:
     """Value of the input neuron; unset, it is drawn uniformly in [0, 1) from the seeded
     generator once at the start (the paper: "a random input is generated")."""
 
+    input_mode: str = _field("fixed", flag="--input-mode", choices=INPUT_MODES, example="random")
+    """The two readings of the paper's "a random input is generated": ``fixed`` (one
+    value for the whole run, drawn once in [0, 1) unless ``input_value`` gives it) or
+    ``random`` (a new value in [0, 1) drawn from the run's generator at the start of
+    every generation after the first; the flow chart's reading) or, for ``crawl`` and
+    ``turn``, ``motion``: the input is the requested motion, drawn as in ``random`` and
+    mapped onto ``motion_range`` (input 0 asks for its low end, 1 for its high end), so
+    that one network learns the whole family of strokes (the robot's inverse model)."""
+
+    motion_range: list[float] | None = _field(None, flag="--motion-range", parse=parse_range,
+                                              metavar="LOW:HIGH", example="1:4")
+    """``input_mode = "motion"``: the requested motions per stroke, [low, high]: cm
+    forward for ``crawl`` (``--distance 1:4``), degrees of heading change for ``turn``
+    (``--turn -4:-1``). The run has converged when ``MOTION_STREAK`` generations in a row,
+    each asking for another motion, are within tolerance. Also given as ``--distance LOW:HIGH``
+    or ``--turn=LOW:HIGH``."""
+
     required_dx_cm: float | None = _field(4.0, flag="--distance", parse=parse_distance,
                                           metavar="CM", example=4)
     """``crawl``: required forward displacement per stroke in cm, as the robot measures it;
@@ -186,7 +221,7 @@ class RunConfig:
                                           metavar="DEG", example=5)
     """``crawl``: largest heading change per stroke accepted, degrees."""
 
-    turn_deg: float = _field(-4.0, flag="--turn", parse=parse_number, metavar="DEG",
+    turn_deg: float = _field(-4.0, flag="--turn", parse=parse_turn, metavar="DEG",
                              example=-4)
     """``turn``: required heading change per stroke, degrees (counter-clockwise +; the
     simulated robot turns clockwise only, up to about 4.5 degrees a stroke)."""
@@ -272,6 +307,12 @@ class RunConfig:
         c.fraction("probe_step", self.probe_step, "(0, 0.5)", lambda v: v < 0.5)
         if self.input_value is not None:
             c.number("input_value", self.input_value)
+        c.choice("input_mode", self.input_mode)
+        self._check_motion()
+        if self.input_mode != "fixed" and self.input_value is not None:
+            raise _SettingError("input_value", f"--input {self.input_value!r} cannot be used "
+                                f"with input mode {self.input_mode!r}, which draws the input "
+                                "every generation: drop --input or give --input-mode fixed")
         if self.required_dx_cm is not None:
             c.number("required_dx_cm", self.required_dx_cm)
         if not isinstance(self.target, (list, tuple)) or len(self.target) != 2:
@@ -290,6 +331,50 @@ class RunConfig:
                                 f"--robot {self.robot}: drop it, or give --robot pi")
         return self
 
+    def _check_motion(self) -> None:
+        flag = "--turn" if self.task == "turn" else "--distance"
+        if self.input_mode != "motion":
+            if self.motion_range is not None:
+                raise BadInput(f"motion_range {self.motion_range!r} needs input_mode 'motion': "
+                               f"give the range as {flag} LOW:HIGH")
+            return
+        if self.task not in ("crawl", "turn"):
+            raise BadInput(f"input_mode 'motion' needs task crawl or turn, not {self.task!r}: "
+                           "give --task crawl --distance 1:4")
+        r = self.motion_range
+        if (not isinstance(r, (list, tuple)) or len(r) != 2 or any(
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                for v in r)):
+            raise BadInput(f"motion range {r!r} is invalid: give two finite numbers, e.g. "
+                           f"{flag} 1:4")
+        if r[0] >= r[1]:
+            raise BadInput(f"motion range {r[0]:g}:{r[1]:g} is "
+                           f"{'empty' if r[0] == r[1] else 'reversed'}: give LOW:HIGH with "
+                           f"LOW < HIGH, e.g. {flag} 1:4")
+        self.motion_range = [float(r[0]), float(r[1])]
+
+    def _check_motion(self) -> None:
+        flag = "--turn" if self.task == "turn" else "--distance"
+        if self.input_mode != "motion":
+            if self.motion_range is not None:
+                raise BadInput(f"motion_range {self.motion_range!r} needs input_mode 'motion': "
+                               f"give the range as {flag} LOW:HIGH")
+            return
+        if self.task not in ("crawl", "turn"):
+            raise BadInput(f"input_mode 'motion' needs task crawl or turn, not {self.task!r}: "
+                           "give --task crawl --distance 1:4")
+        r = self.motion_range
+        if (not isinstance(r, (list, tuple)) or len(r) != 2 or any(
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                for v in r)):
+            raise BadInput(f"motion range {r!r} is invalid: give two finite numbers, e.g. "
+                           f"{flag} 1:4")
+        if r[0] >= r[1]:
+            raise BadInput(f"motion range {r[0]:g}:{r[1]:g} is "
+                           f"{'empty' if r[0] == r[1] else 'reversed'}: give LOW:HIGH with "
+                           f"LOW < HIGH, e.g. {flag} 1:4")
+        self.motion_range = [float(r[0]), float(r[1])]
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
@@ -305,6 +390,19 @@ class RunConfig:
         d = field_names(d, source)
         if d.get("required_dx_cm") == "max":
             d["required_dx_cm"] = None
+        for name in ("required_dx_cm", "turn_deg"):  # a range asks for the motion input
+            v = d.get(name)
+            if isinstance(v, str) and ":" in v:
+                try:
+                    v = parse_range(v)
+                except ValueError as exc:
+                    raise BadInput(f"{source}: {key_of(name)} {exc}") from None
+            if isinstance(v, list):
+                d["motion_range"] = v
+                d.pop(name)
+                d.setdefault("input_mode", "motion")
+                if name in flags:
+                    flags = set(flags) | {"motion_range"}
         task = d.get("task", "target")
         for k, v in TASK_DEFAULTS.get(task, {}).items():
             d.setdefault(k, v)

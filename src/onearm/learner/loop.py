@@ -37,6 +37,7 @@ from onearm.learner.optim import make_optimizer
 from onearm.learner.runlog import RunLog, atomic_write, columns_of, snapshot_every
 from onearm.robots.base import Outcome, Robot
 from onearm.tasks.base import Task
+from onearm.tasks.physical import MOTION_STREAK
 
 logger = logging.getLogger(__name__)
 
@@ -313,6 +314,9 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     trust = TrustRegion(config.trust_margin) if config.trust_region else None
     trials, pinned = 0, 0
     every = snapshot_every(net.n_params)
+    motion = config.input_mode == "motion"
+    if motion:
+        task.streak_needed = MOTION_STREAK
     if state is not None:
         net.set_params(np.asarray(state["params"], dtype=float))
         opt.set_state(state["optimizer"])
@@ -326,6 +330,14 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
 
     if replay is not None:
         _replay(robot, replay, trials)
+
+    def request(x: float) -> None:  # the motion input mode: the input asks for a motion
+        if motion:
+            lo, hi = config.motion_range
+            task.set_request(lo + (hi - lo) * x)
+
+    request(x)
+
     strokes: list[tuple[str, Outcome, np.ndarray]] = []
 
     def perform(y: np.ndarray, kind: str) -> Outcome:
@@ -343,12 +355,19 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
         best, _ = explore()
-        _check_goal(config, [o for kind, o, _ in strokes if kind == "explore"])
+        explored = [o for kind, o, _ in strokes if kind == "explore"]
+        if motion:
+            _check_reach(config, task, explored)
+        else:
+            _check_goal(config, explored)
         if best is not None:
             fit_outputs(net, x, best)
     for g in range(start, config.max_generations + 1):
         if g > 1:
             strokes.clear()  # generation 1 also records the first exploration strokes
+            if config.input_mode != "fixed":  # the flow chart: a new input every generation
+                x = float(rng.uniform(0.0, 1.0))
+                request(x)
         used = net.to_dict()
         y = net.forward(x)
         outcome = perform(y, "main")
@@ -400,6 +419,27 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         if _saturated(config, record["after"]):
             return _finish(log, record, False, "saturated")
     return _finish(log, record, False)
+
+
+def _check_reach(config: RunConfig, task: Task, explored: list[Outcome]) -> None:
+    """The motion input mode: refuse a range beyond what the exploration strokes made
+    (measured), by more than their spread: a few strokes spread over the servo box rarely
+    hit the best one (on the simulator, 16 reach 0.9 to 3.7 cm of its 4.6 by seed), so an
+    unlucky exploration can refuse a range the robot could make: more ``--explore``
+    strokes then help."""
+    field = task.request_field
+    m = [float(getattr(o, field)) for o in explored if math.isfinite(getattr(o, field))]
+    if not m:
+        return
+    lo, hi = config.motion_range
+    a, b = min(m), max(m)
+    slack = b - a
+    if lo < a - slack or hi > b + slack:
+        unit = "cm" if field == "dx_cm" else "deg"
+        flag = "--distance" if field == "dx_cm" else "--turn"
+        raise Unreachable(f"motion range {lo:g}:{hi:g} {unit} is beyond what this robot's "
+                          f"exploration strokes reached ({a:.1f} to {b:.1f} {unit}): give a "
+                          f"range inside it, e.g. {flag} {max(lo, a):.1f}:{min(hi, b):.1f}")
 
 
 def _finish(log: RunLog, record: dict[str, Any], converged: bool,

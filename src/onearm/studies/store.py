@@ -31,7 +31,8 @@ COLUMNS: list[tuple[str, str]] = [
     ("schedule", "string"), ("decay", "float64"), ("hidden", "int64"), ("lr", "float64"),
     ("seed", "int64"), ("tolerance", "float64"), ("momentum", "float64"),
     ("step_every", "int64"), ("max_generations", "int64"), ("angle_range", "string"),
-    ("target1_deg", "float64"), ("target2_deg", "float64"), ("input", "float64"),
+    ("target1_deg", "float64"), ("target2_deg", "float64"), ("input_mode", "string"),
+    ("input", "float64"),
     ("status", "string"), ("converged", "bool"), ("generations", "int64"),
     ("trials", "int64"), ("error1", "float64"), ("error2", "float64"),
     ("angle1_deg", "float64"), ("angle2_deg", "float64"), ("max_abs_error", "float64"),
@@ -42,7 +43,10 @@ COLUMNS: list[tuple[str, str]] = [
 (degrees for ``target``); ``sign_changes`` counts generations at which an error changed
 sign (the servo overshot the target), ``overshoot`` is the largest |error| on the far side
 of the target, ``rises`` counts generations at which the largest |error| grew. Batched
-runs' ``time_s`` is their chunk's wall time shared equally among its runs."""
+runs' ``time_s`` is their chunk's wall time shared equally among its runs. ``engine`` is
+``batched`` or ``serial`` (one at a time through ``learn.train``: a setting the batched
+engine does not model, see ``batched.not_vectorized``); ``input_mode`` is the run's
+reading of the input and ``input`` its first generation's input value."""
 
 
 
