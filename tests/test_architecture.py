@@ -22,7 +22,7 @@ ALLOWED = {
     "studies": {"errors", "config", "learner"},
     "reports": {"errors", "learner"},
     "serve": {"errors", "learner", "reports"},
-    "baselines": {"errors", "robots"},
+    "baselines": {"errors", "robots", "learner"},  # the control reuses onearm's exploration
     "reach": {"errors", "config", "factory", "learner", "reports", "robots"},
     "env": {"onearm", "errors", "robots", "robots.sim", "sensing"},
     "cli": {"onearm", "errors", "stopping", "config", "factory", "hardware", "learner",

@@ -247,6 +247,7 @@ def test_sim_run_resumes_exactly(tmp_path, mode):
     assert strip(read_rows(part)) == strip(read_rows(tmp_path / "full"))
 
 
+@sim
 def test_motion_input_mode_asks_for_a_new_distance_every_generation(tmp_path, capsys):
     from onearm.cli.main import main
 
@@ -265,11 +266,12 @@ def test_motion_input_mode_asks_for_a_new_distance_every_generation(tmp_path, ca
         assert float(r["error_dx_cm"]) == pytest.approx(1 + 2 * x - float(r["dx_cm"]))
 
 
+@sim
 @pytest.mark.parametrize("argv, fragment", [
     (["--distance", "3:3"], "is empty"), (["--distance", "4:1"], "is reversed"),
     (["--distance", "1:nan"], "two finite numbers"),
     (["--distance", "1:20"], "beyond what this robot's exploration strokes reached"),
-    (["--input-mode", "sideways"], "input_mode 'sideways' is unknown"),
+    (["--input-mode", "sideways"], "--input-mode 'sideways' is unknown"),
 ])
 def test_bad_motion_range_is_one_line_exit_2_nothing_written(tmp_path, capsys, argv,
                                                                fragment):

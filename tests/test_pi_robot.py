@@ -214,6 +214,7 @@ def test_emulated_imu_position_is_the_models_imu_site():
         emulated_pi_robot(seed=0, config={"imu": {"position_m": [0.0, 0.0]}})
 
 
+@sim
 def test_emulated_lost_imu_is_a_safe_stop(tmp_path):
     robot = emulated_pi_robot(seed=1, pwm_root=tmp_path)
     tree, bus, clock = (robot.devices[k] for k in ("tree", "bus", "clock"))

@@ -118,7 +118,8 @@ def test_a_family_of_strokes_ends_on_the_goal(tmp_path):
     def angles_of(d):
         return [100.0, 100.0 + 10.0 * d]
 
-    family = LearnedStroke(angles_of(4.0), 4.0, 0.0, 0.0, [1.0, 4.0], angles_of)
+    family = LearnedStroke(angles_of(4.0), 4.0, 0.0, 0.0, motion_range=[1.0, 4.0],
+                           angles_of=angles_of)
     r = reach(FamilyRobot(), (10.0, 0.0), 0.5, family, None, tmp_path / "f", 20, {})
     assert r["status"] == "reached" and r["strokes"] == 3
     assert r["true_distance_cm"] < 1e-6  # three strokes of 10/3 cm, not 4 + 4 + 2

@@ -156,12 +156,14 @@ def test_sweep_ray_client_without_ray_client(tmp_path, capsys):
 
 
 # -- calibrate's questions ---------------------------------------------------------------
+@pytest.mark.needs("mujoco", "sim")
 def test_calibrate_with_stdin_closed(monkeypatch, capsys):
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))
     code, out, err = run(capsys, "calibrate", "--emulate")
     assert code == 2 and one_line(err) and "--yes" in err
 
 
+@pytest.mark.needs("mujoco", "sim")
 def test_calibrate_asks_again_until_yes_or_no(monkeypatch, capsys):
     from onearm.hardware.calibration import sweep_servo
     from onearm.robots.pi.emulated import emulated_pi_robot
@@ -448,6 +450,7 @@ def _captured_figures(monkeypatch):
     return figs
 
 
+@pytest.mark.needs("matplotlib", "plots")
 def test_crawl_error_axes_have_human_labels_with_units(tmp_path, monkeypatch):
     from onearm.reports.figures import write_figures
 

@@ -33,7 +33,7 @@ def run(robot: Robot, budget: int, rng: np.random.Generator,
         heading_tol_deg: float = 2.0, sigma0: float = SIGMA0, popsize: int = 6,
         start=USER_START) -> list[StrokeRecord]:
     """CMA-ES for at most ``budget`` strokes on ``robot``; returns every stroke's record."""
-    cma = require("cma", "bench")
+    cma = require("cma", "baselines")
     rec = recording(robot, budget)
     opts = {"bounds": [0.0, 1.0], "verbose": -9, "popsize": int(popsize),
             "tolfun": 0.0, "tolflatfitness": 10**9, "tolx": 0.0, "tolstagnation": 10**9,
