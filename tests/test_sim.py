@@ -13,7 +13,7 @@ from onearm.robots.base import Robot  # noqa: E402
 from onearm.robots.sim.physics import SimPhysics
 from onearm.robots.sim.robot import SimRobot  # noqa: E402
 
-GOOD = (150.0, 165.0)  # a good stroke of the model (see docs/simulator.md)
+GOOD = (150.0, 165.0)  # a good stroke of the model (about 5.6 cm; docs/simulator.md)
 
 
 def test_is_a_robot():
@@ -41,12 +41,15 @@ def test_known_stroke_crawls_forward_consistently():
     assert max(dx) - min(dx) < 0.3  # not reset between strokes, yet consistent
 
 
-def test_some_strokes_move_backward_or_turn():
+def test_strokes_differ_in_how_far_they_go():
     r = SimRobot(seed=0, trace=False)
-    back = r.perform([165.0, 180.0])
-    assert back.true_dx_cm < -1.0
-    turn = r.perform([165.0, 105.0])
-    assert abs(turn.true_dheading_deg) > 1.0
+    start = r.get_state()
+    far = r.perform([170.0, 170.0]).true_dx_cm
+    r.set_state(start)
+    near = r.perform([120.0, 150.0]).true_dx_cm
+    r.set_state(start)
+    none = r.perform([140.0, 90.0]).true_dx_cm  # tip down, no sweep: no crawl
+    assert far > 5.0 and 0.5 < near < 3.0 and abs(none) < 0.6
 
 
 def test_same_seed_same_trajectory_bitwise():
@@ -74,8 +77,11 @@ def test_get_state_set_state_continues_identically():
 def test_limits_come_from_the_model():
     ph = SimPhysics()
     m = ph.model
-    expect = np.rad2deg(m.jnt_range[[m.joint("shoulder").id, m.joint("elbow").id]]) + 90.0
+    act = [m.actuator("shoulder").id, m.actuator("elbow").id]
+    expect = np.rad2deg(m.actuator_ctrlrange[act]) + 90.0  # the commanded travel
     np.testing.assert_allclose(ph.limits_deg, expect)
+    joint = np.rad2deg(m.jnt_range[[m.joint("shoulder").id, m.joint("elbow").id]]) + 90.0
+    assert np.all(joint[:, 0] < expect[:, 0]) and np.all(joint[:, 1] > expect[:, 1])
     np.testing.assert_allclose(SimRobot().limits_deg, [[0, 180], [0, 180]])
 
 
@@ -115,26 +121,23 @@ def test_step_to_gives_imu_samples_at_rest_gravity():
 
 # --- strokes end still (gaits.Stroke.wait_still), the IMU follows the integrated motion
 
-ROLLER = (170.0, 180.0)  # used to end while the chassis still rolled back at ~0.25 m/s
 
-
-def test_a_stroke_that_used_to_end_rolling_now_ends_still():
+def test_a_stroke_ends_with_the_robot_at_rest():
     r = SimRobot(seed=0)
-    o = r.perform(ROLLER)
+    o = r.perform((180.0, 180.0))  # the hardest shove of the grid
     assert np.linalg.norm(r.physics.data.qvel[:6]) < 1e-3  # m/s, rad/s: at rest
     x = np.asarray(o.trace["x_m"])
     assert np.all(np.abs(np.diff(x[-5:])) < 1e-5)  # the last 0.1 s of the trace: still
-    assert o.duration_s > 1.3  # it waited for the roll-back to stop (it used to end at 1.21 s)
-    # stated bound: the estimate is within 0.5 cm of the truth, or the stroke is NaN
-    assert np.isnan(o.dx_cm) or abs(o.dx_cm - o.true_dx_cm) < 0.5
-    assert o.true_dx_cm < -4.0  # it really moves the robot backward
+    assert abs(o.dx_cm - o.true_dx_cm) < 0.5
 
 
 def test_not_still_within_max_settle_is_unmeasurable():
     from onearm.robots.stroke import Stroke
 
-    r = SimRobot(seed=0, trace=False, gait=Stroke(max_settle_s=0.2))  # no extra wait
-    o = r.perform(ROLLER)
+    # judged right after the arm's return move, before anything could settle
+    hasty = Stroke(settle_s=0.0, settle_end_s=0.0, rest_end_s=0.05, max_settle_s=0.05)
+    r = SimRobot(seed=0, trace=False, gait=hasty)
+    o = r.perform((170.0, 60.0))  # the arm is still swinging back when it is judged
     assert np.isnan(o.dx_cm) and np.isnan(o.dy_cm) and np.isnan(o.dheading_deg)
     assert np.isfinite(o.true_dx_cm)
     fresh = SimRobot(seed=0, trace=False, gait=Stroke(max_settle_s=0.2))
@@ -156,8 +159,10 @@ def test_no_gross_estimate_errors_over_random_strokes():
 
 
 def test_clean_imu_integrates_to_the_chassis_motion():
-    """With a noise-free, bias-free IMU the estimate of good strokes is within 0.1 cm:
-    read_imu is the integrated motion's, not MuJoCo's explicit qacc (-0.7 cm bias)."""
+    """With a noise-free, bias-free IMU the estimate of good strokes is within 0.15 cm:
+    read_imu is the integrated motion's, not MuJoCo's explicit qacc (-0.7 cm bias). What
+    is left is mostly the IMU's lever arm (it sits 1.5 cm behind, 4.8 cm above the
+    chassis origin, and the chassis pitches while the arm lifts its front)."""
     from onearm.sensing.mpu6050_spec import MPU6050Config
 
     clean = MPU6050Config(accel_noise_ug_rthz=0, gyro_noise_dps_rthz=0, accel_bias_mg=0,
@@ -165,6 +170,6 @@ def test_clean_imu_integrates_to_the_chassis_motion():
     r = SimRobot(seed=0, trace=False, imu=clean)
     for cmd in (GOOD, (145.0, 165.0), (120.0, 150.0)):
         o = r.perform(cmd)
-        assert abs(o.dx_cm - o.true_dx_cm) < 0.1
+        assert abs(o.dx_cm - o.true_dx_cm) < 0.15
         assert abs(o.dy_cm - o.true_dy_cm) < 0.1
         assert abs(o.dheading_deg - o.true_dheading_deg) < 0.05

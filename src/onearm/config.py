@@ -138,7 +138,14 @@ class RunConfig:
     for the trust region to go back."""
 
     robot_config: str | None = None
-    """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
+    """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml);
+    ``sim``: the simulated robot's parameters and variant distributions TOML
+    (docs/simulator.md; ``onearm sysid`` writes one). Default none: the nominal robot."""
+
+    variant: int = 0
+    """``sim``: which robot of the population to simulate: 0 (default) = the nominal
+    robot, N >= 1 = draw N of the uncertain parameters (masses, frictions, supply
+    voltage, deadband, backlash, contact stiffness, IMU errors), fixed by N alone."""
 
     emulate: bool = False
     """``pi``: run the whole Pi stack against emulated devices fed by the simulator."""
@@ -165,6 +172,9 @@ class RunConfig:
         _positive("max_step", self.max_step, "max_step = 0.25")
         _int("explore_strokes", self.explore_strokes, 0, "--explore 16")
         _int("patience", self.patience, 1, "patience = 20")
+        _int("variant", self.variant, 0, "--variant 3")
+        if self.variant and self.robot != "sim":
+            raise BadInput(f"variant {self.variant} is for --robot sim only: drop --variant")
         _positive("trust_margin", self.trust_margin, "trust_margin = 0.5")
         if not isinstance(self.trust_region, bool):
             raise BadInput(f"trust_region {self.trust_region!r} is invalid: give true or false")

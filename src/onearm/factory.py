@@ -27,9 +27,11 @@ def make_robot(config: RunConfig) -> Robot:
     if config.robot == "sim":
 
         require("mujoco", "sim")
+        from onearm.robots.sim.params import load_robot_config
         from onearm.robots.sim.robot import SimRobot
 
-        return SimRobot(rng=np.random.default_rng([config.seed, ROBOT_STREAM]))
+        params = load_robot_config(config.robot_config, config.variant)
+        return SimRobot(rng=np.random.default_rng([config.seed, ROBOT_STREAM]), params=params)
     if config.robot == "pi":
 
         if config.emulate:

@@ -18,9 +18,11 @@ upper arm; positive = forearm bends down.
 <mujoco model="onearm">
   <compiler angle="degree" autolimits="true"/>
 
-  <!-- 2 ms step: contacts of a ~0.5 kg robot with 1-10 g links stay stable with the
-       implicitfast integrator (checked by tests/test_sim.py still-arm test). -->
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <!-- 1 ms step: halving it to 0.5 ms changes the reference strokes' displacement by
+       < 2 % (bench/sim_timestep.py; at 2 ms they differ by 4-6 %). Contacts use solref
+       time constant 4 ms (robots/sim/params.py: contact_timeconst_s), so the tip sinks
+       < 0.1 mm at rest. -->
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <default>
     <!-- Parts collide only with the floor (group 1 contype 1, floor conaffinity 1):
@@ -30,26 +32,36 @@ upper arm; positive = forearm bends down.
       <geom contype="1" conaffinity="0"/>
     </default>
     <default class="servo">
-      <!-- Paper Table 1 servo: 180 deg travel -> joint range -90..90 deg.
-           armature: reflected rotor inertia of a micro-servo gearbox, estimated
-           (rotor ~2e-8 kg m^2 x gear ratio ~100^2); damping: gear/bearing losses. -->
-      <joint type="hinge" axis="0 1 0" range="-90 90" armature="0.0002" damping="0.002"
-             frictionloss="0.001"/>
-      <!-- Paper Table 1: stall torque 1.8 kg cm = 1.8 * 0.0980665 N m = 0.1765 N m.
-           kp: torque saturates at ~5 deg error, like a hobby servo's proportional
-           drive. inheritrange: ctrlrange = the joint range (radians), one source. The 0.10 s/60 deg speed limit is the
-           servo's internal slew, applied in robots/sim.py (MuJoCo position actuators
-           have none). -->
-      <position kp="2.0" dampratio="1.0" forcerange="-0.1765 0.1765" inheritrange="1"/>
+      <!-- The SG90's output shaft (joint "shoulder"/"elbow"): the geared motor and the
+           potentiometer. range: a stop tab on the output gear, 12 deg past the 180 deg
+           of commanded travel (estimate: the servo's pot reads 0..180, the tab sits a
+           little beyond; the ends of the commanded travel are held by the motor, not by
+           a stop). armature: reflected rotor inertia, rotor ~1e-8 kg m^2 x gear ratio
+           ~140^2 = 2e-4 kg m^2 (estimate for a 6 mm micro motor). damping: viscous
+           gear losses (estimate). frictionloss: Coulomb gear friction of the plastic
+           train, 0.01 N m = 6 % of stall (estimate; sets how hard back-driving is). -->
+      <joint type="hinge" axis="0 1 0" range="-102 102" armature="0.0002" damping="0.001"
+             frictionloss="0.01"/>
+      <!-- The SG90 (TowerPro datasheet, at 4.8 V): stall 1.8 kg cm = 0.1765 N m,
+           no-load 0.10 s/60 deg = 10.47 rad/s. MuJoCo's dcmotor derives K and R from
+           nominal="V stall no_load" (K = V/w0, R = K V/stall) and gives the torque of a
+           DC motor, tau = (K/R)(v - K w). input="pos": the servo's position controller.
+           controller="kp ki kd slewmax Imax Vmax": kp 2 N m/rad (full drive beyond
+           5 deg of error, estimate); kd = K^2/R = stall/w0 = 0.01686 N m s/rad cancels
+           the controller's back-EMF compensation so the drive voltage is
+           (R/K) kp (target - angle), a voltage-mode proportional servo; Vmax = the
+           supply voltage (set by robots/sim/params.py), so tau <= stall (V/4.8)
+           (1 - w/w0(V)). The deadband is applied in robots/sim/physics.py. -->
+      <dcmotor nominal="4.8 0.1765 10.472" input="pos" controller="2.0 0 0.016855 0 0 4.8"
+               ctrlrange="-1.5707963267948966 1.5707963267948966"/>
+    </default>
+    <default class="play">
+      <!-- Backlash of the plastic gear train: free play of the arm on the output shaft,
+           range +-half the backlash (set by robots/sim/params.py; 1 deg nominal,
+           estimate for plastic micro-servo gears). -->
+      <joint type="hinge" axis="0 1 0" range="-0.5 0.5" damping="0.0001"/>
     </default>
   </default>
-
-  <custom>
-    <!-- Paper Table 1: 0.10 s per 60 deg = 600 deg/s, the servo's no-load slew rate.
-         robots/sim.py moves each servo's internal set-point towards the commanded
-         angle at this rate. -->
-    <numeric name="servo_speed_dps" data="600"/>
-  </custom>
 
   <worldbody>
     <light pos="0 0 1.5" dir="0 0 -1" directional="true"/>
@@ -72,9 +84,10 @@ upper arm; positive = forearm bends down.
       <!-- 9 V battery for the servos (paper Table 1): ~45 g (alkaline 9 V, datasheet). -->
       <geom name="battery9v" type="box" size="0.013 0.024 0.0085" pos="0.05 0.025 0.016"
             mass="0.045" rgba=".6 .4 .1 1"/>
-      <!-- Shoulder servo + bracket at the front right: 45 g (micro servo class 40-55 g). -->
-      <geom name="shoulder_servo" type="box" size="0.010 0.020 0.030" pos="0.085 -0.03 0.040"
-            mass="0.045" rgba=".1 .2 .6 1"/>
+      <!-- Shoulder servo (TowerPro SG90, datasheet 9 g) + its bracket (~6 g, estimate for
+           a printed/aluminium bracket) at the front right. -->
+      <geom name="shoulder_servo" type="box" size="0.006 0.016 0.011" pos="0.085 -0.03 0.062"
+            mass="0.015" rgba=".1 .2 .6 1"/>
       <!-- MPU6050 breakout, on the Pi, level, axes = chassis axes. -->
       <site name="imu" pos="-0.015 0 0.048" size="0.005" type="box" rgba="1 0 0 1"/>
 
@@ -83,12 +96,12 @@ upper arm; positive = forearm bends down.
            a few mm once nobody pushes (and a still arm leaves the robot still). -->
       <body name="wheel_left" pos="-0.055 0.062 0">
         <joint name="wheel_left" type="hinge" axis="0 1 0" damping="0.0005" frictionloss="0.002"/>
-        <geom class="contact" type="cylinder" size="0.033 0.0065" zaxis="0 1 0" mass="0.015"
+        <geom name="wheel_left" class="contact" type="cylinder" size="0.033 0.0065" zaxis="0 1 0" mass="0.015"
               friction="1.0 0.005 0.0001" rgba=".15 .15 .15 1"/>
       </body>
       <body name="wheel_right" pos="-0.055 -0.062 0">
         <joint name="wheel_right" type="hinge" axis="0 1 0" damping="0.0005" frictionloss="0.002"/>
-        <geom class="contact" type="cylinder" size="0.033 0.0065" zaxis="0 1 0" mass="0.015"
+        <geom name="wheel_right" class="contact" type="cylinder" size="0.033 0.0065" zaxis="0 1 0" mass="0.015"
               friction="1.0 0.005 0.0001" rgba=".15 .15 .15 1"/>
       </body>
       <!-- Front ball caster: a steel ball in a plastic cup, modelled as a sliding sphere
@@ -96,32 +109,44 @@ upper arm; positive = forearm bends down.
       <geom name="caster" class="contact" type="sphere" size="0.012" pos="0.06 0 -0.021"
             mass="0.008" friction="0.15 0.005 0.0001" rgba=".7 .7 .7 1"/>
 
-      <!-- The arm: shoulder axis at the front, 3 cm right of centre, 9.5 cm above ground. -->
-      <body name="upper_arm" pos="0.095 -0.03 0.062">
+      <!-- The arm: shoulder axis at the front, 3 cm right of centre, 9.5 cm above ground.
+           Each servo joint turns the output gear and horn (~1 g, SG90 horn); the link
+           rides on it through the gear train's backlash (a "play" joint). -->
+      <body name="shoulder_gear" pos="0.095 -0.03 0.062">
         <joint name="shoulder" class="servo"/>
-        <!-- Servo horn + arm link, 7 cm (estimated, 3D-printed/aluminium bracket 10 g). -->
-        <geom type="capsule" fromto="0 0 0 0.07 0 0" size="0.006" mass="0.010" rgba=".8 .3 .2 1"/>
-        <body name="forearm" pos="0.07 0 0">
-          <joint name="elbow" class="servo"/>
-          <!-- Elbow servo, carried by the arm: 45 g (same micro servo class). -->
-          <geom type="box" size="0.010 0.020 0.010" mass="0.045" rgba=".1 .2 .6 1"/>
-          <!-- Forearm link, 8 cm, 8 g (estimated). -->
-          <geom type="capsule" fromto="0 0 0 0.08 0 0" size="0.005" mass="0.008" rgba=".8 .3 .2 1"/>
-          <!-- Rubber tip: friction 1.2 (rubber on wood/lino, ~1.0-1.5), so the planted
-               tip grips while the wheels roll. -->
-          <geom name="tip" class="contact" type="sphere" size="0.007" pos="0.08 0 0"
-                mass="0.002" friction="1.2 0.01 0.0001" rgba=".1 .1 .1 1"/>
-          <site name="tip" pos="0.08 0 0" size="0.003"/>
+        <geom name="shoulder_horn" type="cylinder" size="0.006 0.002" zaxis="0 1 0" mass="0.001"/>
+        <body name="upper_arm">
+          <joint name="shoulder_play" class="play"/>
+          <!-- Arm link, 7 cm (estimated, 3D-printed/aluminium bracket 10 g). -->
+          <geom name="upper_arm" type="capsule" fromto="0 0 0 0.07 0 0" size="0.006" mass="0.010"
+                rgba=".8 .3 .2 1"/>
+          <!-- Elbow servo (SG90, 9 g) fixed to the end of the upper arm. -->
+          <geom name="elbow_servo" type="box" size="0.011 0.016 0.006" pos="0.07 0 0"
+                mass="0.009" rgba=".1 .2 .6 1"/>
+          <body name="elbow_gear" pos="0.07 0 0">
+            <joint name="elbow" class="servo"/>
+            <geom name="elbow_horn" type="cylinder" size="0.006 0.002" zaxis="0 1 0" mass="0.001"/>
+            <body name="forearm">
+              <joint name="elbow_play" class="play"/>
+              <!-- Forearm link, 8 cm, 8 g (estimated). -->
+              <geom name="forearm" type="capsule" fromto="0 0 0 0.08 0 0" size="0.005" mass="0.008"
+                    rgba=".8 .3 .2 1"/>
+              <!-- Rubber tip: friction 1.2 (rubber on wood/lino, ~1.0-1.5), so the planted
+                   tip grips while the wheels roll. -->
+              <geom name="tip" class="contact" type="sphere" size="0.007" pos="0.08 0 0"
+                    mass="0.002" friction="1.2 0.01 0.0001" rgba=".1 .1 .1 1"/>
+              <site name="tip" pos="0.08 0 0" size="0.003"/>
+            </body>
+          </body>
         </body>
       </body>
     </body>
   </worldbody>
 
   <actuator>
-    <position name="shoulder" joint="shoulder" class="servo"/>
-    <position name="elbow" joint="elbow" class="servo"/>
+    <dcmotor name="shoulder" joint="shoulder" class="servo"/>
+    <dcmotor name="elbow" joint="elbow" class="servo"/>
   </actuator>
-
   <sensor>
     <!-- MPU6050 as MuJoCo sees it: specific force (includes gravity) and angular
          velocity in the site frame. Noise, bias, quantization: onearm/imu.py. -->
@@ -133,8 +158,9 @@ upper arm; positive = forearm bends down.
     <!-- Home pose: shoulder joint -30 deg (servo 60: upper arm 30 deg above horizontal),
          elbow joint 0 (servo 90: forearm in line): tip up and clear of the ground.
          Every stroke starts and ends here (onearm/gaits.py).
-         qpos: chassis xyz, quat wxyz, wheel_left, wheel_right, shoulder, elbow (rad). -->
-    <key name="home" qpos="0 0 0.033 1 0 0 0 0 0 -0.5235987756 0"
+         qpos: chassis xyz, quat wxyz, wheel_left, wheel_right, shoulder, shoulder_play,
+         elbow, elbow_play (rad). -->
+    <key name="home" qpos="0 0 0.033 1 0 0 0 0 0 -0.5235987756 0 0 0"
          ctrl="-0.5235987756 0"/>
   </keyframe>
 </mujoco>

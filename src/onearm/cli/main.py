@@ -84,7 +84,10 @@ def _add_train(sub) -> None:
     p.add_argument("--probe-step", type=_number, help="physical tasks: probe size, network units")
     p.add_argument("--explore", type=_whole, dest="explore_strokes",
                    help="physical tasks: exploration strokes before generation 1 (default 16)")
-    p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML")
+    p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML; sim: robot "
+                   "parameters and variant distributions TOML")
+    p.add_argument("--variant", type=_whole, help="sim: robot N of the population (default 0 = "
+                   "nominal)")
     p.add_argument("--emulate", action="store_true", default=None,
                    help="pi: run the whole Pi stack against emulated devices")
     p.add_argument("--config", metavar="FILE.toml", help="settings file (flags override it)")
@@ -125,7 +128,7 @@ TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
                 "max_generations", "optimizer", "schedule", "decay", "angle_range",
                 "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
                 "init_network", "gradient", "probe_step", "explore_strokes", "robot_config",
-                "emulate")
+                "emulate", "variant")
 
 
 def _config_from_args(args) -> Any:

@@ -3,24 +3,79 @@
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from importlib import resources
 from typing import Any
 
 import numpy as np
 
 from onearm.errors import BadInput, require
+from onearm.robots.sim.params import SimParams, nominal
 
 SERVO_OFFSET_DEG = 90.0  # servo angle = joint angle + 90 (see module doc)
 
-
-
 SERVOS = ("shoulder", "elbow")
 
+#: The SG90's datasheet figures at its rated 4.8 V (also in assets/onearm.xml's dcmotor).
+RATED_V = 4.8
+STALL_NM = 0.1765          # 1.8 kg cm
+NO_LOAD_RADS = math.radians(60.0) / 0.10   # 0.10 s / 60 deg
+US_PER_DEG = 2000.0 / 180.0   # SG90: about 500..2500 us for 0..180 deg (DESIGN.md)
 
 
 def model_path() -> str:
     return str(resources.files("onearm") / "assets" / "onearm.xml")
 
+
+def model_xml(params: SimParams | None = None, xml_path: str | None = None) -> str:
+    """The MJCF text of the robot with ``params`` written into it (see params.py).
+
+    Masses go to the named geoms, frictions to the contact geoms (times the floor
+    scale), the supply voltage to the dcmotor's controller ``Vmax``, the torque scale to
+    its nominal stall torque (and the matching back-EMF term ``kd = stall / w0``),
+    the backlash to the play joints' range, the gear friction to the servo joints'
+    ``frictionloss``, the contact time constant to every contact's ``solref``, the IMU
+    misalignment to the ``imu`` site's orientation."""
+    p = params or nominal()
+    root = ET.parse(xml_path or model_path()).getroot()
+
+    def find(tag, name):
+        el = root.find(f".//{tag}[@name='{name}']")
+        if el is None:
+            raise BadInput(f"model: no {tag} named {name!r}: use the packaged onearm.xml")
+        return el
+
+    for geom, key in (("plate", "mass_plate_kg"), ("powerbank", "mass_powerbank_kg"),
+                      ("pi", "mass_pi_kg"), ("battery9v", "mass_battery_kg"),
+                      ("upper_arm", "mass_upper_arm_kg"), ("forearm", "mass_forearm_kg"),
+                      ("elbow_servo", "mass_servo_kg")):
+        find("geom", geom).set("mass", repr(p[key]))
+    # the shoulder servo geom carries its bracket too (6 g, see the model)
+    find("geom", "shoulder_servo").set("mass", repr(p["mass_servo_kg"] + 0.006))
+    fs = p["floor_friction_scale"]
+    for geom, key in (("tip", "tip_friction"), ("wheel_left", "wheel_friction"),
+                      ("wheel_right", "wheel_friction"), ("caster", "caster_friction")):
+        el = find("geom", geom)
+        rest = el.get("friction").split()[1:]
+        el.set("friction", " ".join([repr(p[key] * fs)] + rest))
+    for j in ("wheel_left", "wheel_right"):
+        find("joint", j).set("frictionloss", repr(p["axle_friction_nm"]))
+    tc = repr(p["contact_timeconst_s"])
+    for el in root.iter("geom"):
+        if el.get("class") == "contact" or el.get("name") == "floor":
+            el.set("solref", f"{tc} 1")
+    stall = STALL_NM * p["torque_scale"]
+    servo = root.find(".//default[@class='servo']")
+    servo.find("dcmotor").set("nominal", f"{RATED_V!r} {stall!r} {NO_LOAD_RADS!r}")
+    ctl = servo.find("dcmotor").get("controller").split()
+    ctl[2], ctl[5] = repr(stall / NO_LOAD_RADS), repr(p["supply_voltage_v"])
+    servo.find("dcmotor").set("controller", " ".join(ctl))
+    servo.find("joint").set("frictionloss", repr(p["gear_friction_nm"]))
+    half = max(p["backlash_deg"], 1e-3) / 2
+    root.find(".//default[@class='play']/joint").set("range", f"{-half!r} {half!r}")
+    r, pt, y = p["imu_misalign_deg"]
+    find("site", "imu").set("euler", f"{r!r} {pt!r} {y!r}")
+    return ET.tostring(root, encoding="unicode")
 
 
 def _rotate(q, v) -> tuple[float, float, float]:
@@ -46,21 +101,37 @@ class SimPhysics:
 
     Args:
         xml_path: MJCF file; default the packaged ``assets/onearm.xml``.
+        params: the robot's physical parameters (:mod:`onearm.robots.sim.params`);
+            default the nominal robot.
+        timestep_s: override the model's physics step, seconds (for convergence checks).
     """
 
-    def __init__(self, xml_path: str | None = None):
+    def __init__(self, xml_path: str | None = None, params: SimParams | None = None,
+                 timestep_s: float | None = None):
         mujoco = require("mujoco", "sim")
         self._mj = mujoco
-        self.model = mujoco.MjModel.from_xml_path(xml_path or model_path())
+        self.params = params or nominal()
+        self.model = mujoco.MjModel.from_xml_string(model_xml(self.params, xml_path))
+        if timestep_s is not None:
+            self.model.opt.timestep = float(timestep_s)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.dt = float(m.opt.timestep)
         self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in SERVOS])
+        self._play = np.array([m.jnt_qposadr[m.joint(n + "_play").id] for n in SERVOS])
         self._act = np.array([m.actuator(n).id for n in SERVOS])
-        self.limits_deg = np.rad2deg(m.jnt_range[[m.joint(n).id for n in SERVOS]]) + SERVO_OFFSET_DEG
         self._ctrl_lo = m.actuator_ctrlrange[self._act, 0]
         self._ctrl_hi = m.actuator_ctrlrange[self._act, 1]
-        self.servo_speed_dps = float(m.numeric("servo_speed_dps").data[0])
+        # the commanded travel (the servo's 0..180 deg) is the actuator's ctrlrange; the
+        # joints themselves turn a little further, to the gear's stop tab
+        self.limits_deg = np.rad2deg(m.actuator_ctrlrange[self._act]) + SERVO_OFFSET_DEG
+        #: no-load speed at the supply voltage, deg/s (the DC-motor line's end)
+        self.servo_speed_dps = math.degrees(NO_LOAD_RADS) * self.params["supply_voltage_v"] / RATED_V
+        #: the datasheet's rated speed (4.8 V, no load), deg/s: what open-loop timing assumes
+        self.rated_speed_dps = math.degrees(NO_LOAD_RADS)
+        self._db_half = math.radians(self.params["deadband_us"] / US_PER_DEG) / 2
+        self._qadr_f = [int(a) for a in self._qadr]
+        self._act_f = [int(a) for a in self._act]
         self._chassis = m.body("chassis").id
         self._tip = m.site("tip").id
         self._shoulder_body = m.body("upper_arm").id
@@ -82,7 +153,7 @@ class SimPhysics:
         self._fv = int(m.jnt_dofadr[jnt])
         self._gravity_f = tuple(float(g) for g in m.opt.gravity)
         self._site_r_f = tuple(float(c) for c in self._site_r)
-        self._steps, self._cache = 0, (-2, None)
+        self._steps, self._cache, self._interval = 0, (-2, None), None
         self.home_deg = np.zeros(2)
         self.reset()
 
@@ -93,7 +164,7 @@ class SimPhysics:
         mj.mj_resetDataKeyframe(self.model, self.data, self.model.key("home").id)
         self.home_deg = self.servo_deg()
         self.targets_deg = self.home_deg.copy()
-        self.setpoint_deg = self.home_deg.copy()
+        self._set_ctrl_targets()
         mj.mj_forward(self.model, self.data)
         self._mark(reset=True)
         self.advance(0.3)  # let it sit on its contacts
@@ -108,21 +179,25 @@ class SimPhysics:
         s = np.empty(mj.mj_stateSize(self.model, spec))
         mj.mj_getState(self.model, self.data, s, spec)
         return {"mj_state": s.tolist(), "targets_deg": self.targets_deg.tolist(),
-                "setpoint_deg": self.setpoint_deg.tolist(),
-                "imu_prev": list(self._prev_quat) + list(self._prev_vel)}
+                "imu_prev": list(self._prev_quat) + list(self._prev_vel),
+                "imu_interval": None if self._interval is None
+                else [self._interval[0], *self._interval[1]]}
 
     def set_state(self, state: dict[str, Any]) -> None:
         mj = self._mj
         s = np.asarray(state["mj_state"], dtype=float)
         mj.mj_setState(self.model, self.data, s, self._spec())
         self.targets_deg = np.asarray(state["targets_deg"], dtype=float)
-        self.setpoint_deg = np.asarray(state["setpoint_deg"], dtype=float)
+        self._set_ctrl_targets()
         mj.mj_forward(self.model, self.data)
         prev = state.get("imu_prev")
         self._mark(reset=True)
         if prev is not None:
             self._prev_quat = [float(c) for c in prev[:4]]
             self._prev_vel = [float(c) for c in prev[4:]]
+        iv = state.get("imu_interval")
+        if iv is not None:
+            self._interval = (float(iv[0]), tuple(float(c) for c in iv[1:]))
 
     # -- servos -----------------------------------------------------------------------
     def clamp_deg(self, angles_deg) -> np.ndarray:
@@ -136,23 +211,41 @@ class SimPhysics:
     def set_targets_deg(self, angles_deg) -> np.ndarray:
         """Command the servos (degrees, 0..180); returns the targets after clamping."""
         self.targets_deg = self.clamp_deg(angles_deg)
+        self._set_ctrl_targets()
         return self.targets_deg.copy()
 
+    def _set_ctrl_targets(self) -> None:
+        t = np.clip(np.deg2rad(self.targets_deg - SERVO_OFFSET_DEG), self._ctrl_lo, self._ctrl_hi)
+        self._target_rad = [float(v) for v in t]
+
     def servo_deg(self) -> np.ndarray:
-        """Servo angles the joints are at now, degrees."""
+        """Angles of the arm's links (output shaft + gear play), servo degrees."""
+        q = self.data.qpos
+        return np.rad2deg(q[self._qadr] + q[self._play]) + SERVO_OFFSET_DEG
+
+    def shaft_deg(self) -> np.ndarray:
+        """Angles of the servos' output shafts (what their potentiometers read), degrees."""
         return np.rad2deg(self.data.qpos[self._qadr]) + SERVO_OFFSET_DEG
+
+    def _servo_control(self) -> None:
+        """The SG90's deadband: within +-half the deadband of the target the controller
+        gives no drive (its set-point is the shaft's own angle, so the drive voltage
+        (R/K) kp (set-point - angle) is zero and the shorted motor brakes); outside it the
+        set-point is the target (see the dcmotor in assets/onearm.xml)."""
+        d = self.data
+        q, ctrl = d.qpos, d.ctrl
+        for i in range(2):
+            a = q[self._qadr_f[i]]
+            t = self._target_rad[i]
+            ctrl[self._act_f[i]] = a if abs(t - a) <= self._db_half else t
 
     # -- stepping ---------------------------------------------------------------------
     def advance(self, duration_s: float, record=None) -> int:
         """Simulate ``duration_s`` seconds (whole steps); ``record(k)`` after each step."""
         mj, m, d = self._mj, self.model, self.data
         n = max(0, int(round(duration_s / self.dt)))
-        max_step = self.servo_speed_dps * self.dt
         for k in range(n):
-            err = self.targets_deg - self.setpoint_deg
-            self.setpoint_deg = self.setpoint_deg + np.clip(err, -max_step, max_step)
-            ctrl = np.deg2rad(self.setpoint_deg - SERVO_OFFSET_DEG)
-            d.ctrl[self._act] = np.clip(ctrl, self._ctrl_lo, self._ctrl_hi)
+            self._servo_control()
             self._mark()
             mj.mj_step(m, d)
             self._steps += 1
@@ -163,7 +256,7 @@ class SimPhysics:
     def _mark(self, reset: bool = False) -> None:
         """Remember the chassis orientation and velocity before a step (for read_imu)."""
         if reset:
-            self._steps, self._cache = 0, (-2, None)
+            self._steps, self._cache, self._interval = 0, (-2, None), None
         d = self.data
         self._prev_quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
         self._prev_vel = d.qvel[self._fv:self._fv + 6].tolist()
@@ -205,6 +298,33 @@ class SimPhysics:
              (v1[2] - v0[2]) / self.dt - gz)
         w0, x0, y0, z0 = quat
         f_body = np.array(_rotate((w0, -x0, -y0, -z0), f))  # world -> chassis axes
+        w_body = np.array(vel[3:6])
+        if self._site_rotated:
+            return self._site_R.T @ f_body, self._site_R.T @ w_body
+        return f_body, w_body
+
+    def read_imu_interval(self) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`read_imu`, but the specific force is the mean over the time since the
+        previous call (or since the last reset/set_state): the site's velocity change over
+        that interval / its length - gravity. Read at a fixed sample rate coarser than the
+        physics step, this is what a sampled accelerometer integrates to (a point sample
+        of the last step would alias the contact jolts); the rate is the chassis angular
+        velocity now."""
+        d = self.data
+        quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
+        vel = d.qvel[self._fv:self._fv + 6].tolist()
+        v1 = self._site_velocity(quat, vel)
+        t1 = float(d.time)
+        if self._interval is None:
+            v0, t0 = self._site_velocity(self._prev_quat, self._prev_vel), t1 - self.dt
+        else:
+            t0, v0 = self._interval
+        self._interval = (t1, v1)
+        h = max(t1 - t0, 1e-12)
+        gx, gy, gz = self._gravity_f
+        f = ((v1[0] - v0[0]) / h - gx, (v1[1] - v0[1]) / h - gy, (v1[2] - v0[2]) / h - gz)
+        w0, x0, y0, z0 = quat
+        f_body = np.array(_rotate((w0, -x0, -y0, -z0), f))
         w_body = np.array(vel[3:6])
         if self._site_rotated:
             return self._site_R.T @ f_body, self._site_R.T @ w_body

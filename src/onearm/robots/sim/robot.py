@@ -35,12 +35,11 @@ import numpy as np
 from onearm.errors import BadInput
 from onearm.robots import stroke as gaits
 from onearm.robots.base import NAN, Outcome
-from onearm.robots.sim.physics import (
-    SimPhysics,
-)
+from onearm.robots.sim.params import SimParams
+from onearm.robots.sim.physics import SimPhysics
 from onearm.sensing.estimate import Estimate, estimate_stroke
 from onearm.sensing.mpu6050_model import MPU6050Model
-from onearm.sensing.mpu6050_spec import MPU6050Config
+from onearm.sensing.mpu6050_spec import G, MPU6050Config
 from onearm.sensing.still import StillRule
 
 TRACE_HZ = 50.0
@@ -57,15 +56,26 @@ class SimRobot:
         trace: include a 50 Hz trace in each Outcome.
         xml_path: MJCF file; default the packaged model.
         estimator: ``method`` of :func:`onearm.sensing.estimate.estimate_stroke`.
+        params: the robot's physical parameters, a variant
+            (:func:`onearm.robots.sim.params.make_params`); default the nominal robot.
+            Its IMU scale factors and biases apply to the true values before the MPU6050
+            model (misalignment is the model's ``imu`` site orientation).
+        timestep_s: override the physics step, seconds (convergence checks).
     """
 
     def __init__(self, seed: int | None = 0, rng: np.random.Generator | None = None,
                  imu: MPU6050Config | None = None, gait: "gaits.Stroke | None" = None,
                  trace: bool = True, xml_path: str | None = None,
-                 estimator: str = "strapdown"):
-        self.physics = SimPhysics(xml_path)
+                 estimator: str = "strapdown", params: SimParams | None = None,
+                 timestep_s: float | None = None):
+        self.physics = SimPhysics(xml_path, params, timestep_s)
+        self.params = self.physics.params
         self.rng = rng if rng is not None else np.random.default_rng(seed)
         self.imu = MPU6050Model(self.rng, imu)
+        p = self.params
+        self._acc_scale, self._gyr_scale = p["imu_accel_scale"], p["imu_gyro_scale"]
+        self._acc_bias = np.asarray(p["imu_accel_bias_mg"]) * 1e-3 * G
+        self._gyr_bias = np.deg2rad(np.asarray(p["imu_gyro_bias_dps"]))
         self.gait = gait or gaits.Stroke()
         self.trace = trace
         self.estimator = estimator
@@ -105,13 +115,15 @@ class SimRobot:
             step_count[0] += 1
             i = step_count[0]
             if i % every == 0:
-                a, g = ph.read_imu()
+                a, g = ph.read_imu_interval()
                 acc.append(a)
                 gyr.append(g)
             if self.trace and i % tr_every == 0:
                 self._trace_row(tr, t0, phase_name[0])
 
-        for name, target, dur in self.gait.phases(ph.home_deg, cmd, ph.servo_speed_dps):
+        # open-loop phase timing at the datasheet speed, as the Pi does it: a loaded or
+        # under-volted servo is slower than that, and the stroke shows it
+        for name, target, dur in self.gait.phases(ph.home_deg, cmd, ph.rated_speed_dps):
             phase_name[0] = name
             ph.set_targets_deg(target)
             ph.advance(dur, rec)
@@ -124,8 +136,9 @@ class SimRobot:
         def measured() -> tuple[np.ndarray, np.ndarray]:
             done = sum(len(x) for x in a_meas)
             if len(acc) > done:
-                am, gm = self.imu.measure(np.reshape(acc[done:], (-1, 3)),
-                                          np.reshape(gyr[done:], (-1, 3)))
+                am, gm = self.imu.measure(
+                    np.reshape(acc[done:], (-1, 3)) * self._acc_scale + self._acc_bias,
+                    np.reshape(gyr[done:], (-1, 3)) * self._gyr_scale + self._gyr_bias)
                 a_meas.append(am)
                 g_meas.append(gm)
             return np.concatenate(a_meas), np.concatenate(g_meas)

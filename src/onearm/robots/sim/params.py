@@ -1,0 +1,284 @@
+"""The simulated robot's uncertain physical parameters, their distributions, and variants.
+
+A robot config for ``--robot sim`` (``--robot-config FILE.toml``) has two optional tables::
+
+    [params]            # values measured on your robot (e.g. written by `onearm sysid`):
+    supply_voltage_v = 4.6          # fixed for the nominal robot AND every variant
+    tip_friction = 0.9
+
+    [distributions]     # replace the built-in distribution of a parameter for variants
+    supply_voltage_v = { dist = "uniform", low = 4.3, high = 5.0 }
+    mass_powerbank_kg = { dist = "normal", mean = 0.2, sd = 0.02 }
+
+Variant 0 (the default) is the nominal robot: every parameter at its nominal value
+(:data:`PARAMS`) unless ``[params]`` sets it. Variant N >= 1 is one draw, fixed by N alone,
+of every parameter not set in ``[params]`` from its distribution; the draws are clipped to
+the parameter's plausible range (``clip``), never to the looser validation range.
+Distributions: ``uniform`` (low, high), ``normal`` (mean, sd), ``lognormal`` (median,
+sigma: log-space sd), ``fixed`` (value). Vector parameters (the IMU's misalignment and
+biases, 3 axes) take one draw per axis.
+
+Every value, nominal or drawn, is checked against its physical range (``valid``): a
+negative mass, a friction above 5 or a supply voltage outside the SG90's rating is bad
+input (one line naming the value and the fix). Sources: docs/simulator.md.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from onearm.errors import BadInput
+
+#: Seed stream of the variant draws: variant N uses ``default_rng([VARIANT_STREAM, N])``,
+#: independent of the run's seed (the same variant is the same robot in every run).
+VARIANT_STREAM = 8
+
+#: The SG90's supply-voltage rating used for validation, volts (datasheet: 4.8 V
+#: operating; the common rating 4.8-6 V; below 4 V the servo's control IC is out of spec).
+VOLTAGE_RATING_V = (4.0, 6.0)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One uncertain parameter: nominal value, unit, validation range, variant spread."""
+
+    nominal: float | tuple[float, float, float]
+    unit: str
+    valid: tuple[float, float]
+    dist: dict[str, Any]
+    clip: tuple[float, float]
+    doc: str
+
+    @property
+    def size(self) -> int:
+        return 3 if isinstance(self.nominal, tuple) else 1
+
+
+def _u(lo, hi):
+    return {"dist": "uniform", "low": lo, "high": hi}
+
+
+def _n(mean, sd):
+    return {"dist": "normal", "mean": mean, "sd": sd}
+
+
+def _ln(median, sigma):
+    return {"dist": "lognormal", "median": median, "sigma": sigma}
+
+
+_MASS = (1e-4, 2.0)
+_FRIC = (0.0, 5.0)
+
+#: name -> Param. The order is the order of the variant draws (do not reorder: it would
+#: change every variant).
+PARAMS: dict[str, Param] = {
+    "mass_plate_kg": Param(0.080, "kg", _MASS, _n(0.080, 0.010), (0.05, 0.11),
+                           "chassis plate (kit spec ~80 g)"),
+    "mass_powerbank_kg": Param(0.200, "kg", _MASS, _n(0.200, 0.030), (0.12, 0.28),
+                               "5 V power bank (150-250 g for 4000-6000 mAh)"),
+    "mass_pi_kg": Param(0.045, "kg", _MASS, _n(0.045, 0.003), (0.038, 0.052),
+                        "Raspberry Pi 3 B (product brief 45 g) + breakout"),
+    "mass_battery_kg": Param(0.045, "kg", _MASS, _n(0.045, 0.005), (0.035, 0.055),
+                             "9 V battery (alkaline ~45 g, lithium ~35 g)"),
+    "mass_servo_kg": Param(0.009, "kg", _MASS, _n(0.009, 0.0005), (0.008, 0.010),
+                           "each SG90 (datasheet 9 g)"),
+    "mass_upper_arm_kg": Param(0.010, "kg", _MASS, _n(0.010, 0.002), (0.006, 0.015),
+                               "upper arm link (printed/aluminium, estimate)"),
+    "mass_forearm_kg": Param(0.008, "kg", _MASS, _n(0.008, 0.002), (0.005, 0.012),
+                             "forearm link (estimate)"),
+    "tip_friction": Param(1.2, "", _FRIC, _ln(1.1, 0.2), (0.6, 1.8),
+                          "rubber tip on the floor (rubber on wood/lino 0.8-1.5)"),
+    "wheel_friction": Param(1.0, "", _FRIC, _ln(1.0, 0.15), (0.6, 1.5),
+                            "rubber tyres on the floor"),
+    "caster_friction": Param(0.15, "", _FRIC, _ln(0.15, 0.3), (0.05, 0.4),
+                             "ball caster, effective sliding coefficient (estimate)"),
+    "axle_friction_nm": Param(0.002, "N m", (0.0, 0.1), _ln(0.002, 0.4), (0.0008, 0.005),
+                              "passive wheel axle Coulomb friction (estimate)"),
+    "floor_friction_scale": Param(1.0, "", (0.05, 3.0), _u(0.8, 1.2), (0.8, 1.2),
+                                  "floor surface: multiplies every contact's friction"),
+    "supply_voltage_v": Param(4.8, "V", VOLTAGE_RATING_V, _u(4.3, 5.3), (4.3, 5.3),
+                              "servo supply (datasheet figures at 4.8 V; a regulated 9 V "
+                              "battery sags under stall current)"),
+    "torque_scale": Param(1.0, "", (0.2, 2.0), _n(1.0, 0.08), (0.8, 1.2),
+                          "stall torque / the datasheet's 1.8 kg cm (unit spread)"),
+    "deadband_us": Param(10.0, "us", (0.0, 50.0), _u(5.0, 15.0), (5.0, 15.0),
+                         "servo deadband width (datasheet 10 us; 2000 us = 180 deg)"),
+    "backlash_deg": Param(1.0, "deg", (0.0, 10.0), _u(0.3, 2.0), (0.3, 2.0),
+                          "gear-train free play at the output (estimate)"),
+    "gear_friction_nm": Param(0.01, "N m", (0.0, 0.1), _ln(0.01, 0.3), (0.005, 0.02),
+                              "Coulomb friction of the plastic gear train (estimate)"),
+    "contact_timeconst_s": Param(0.004, "s", (0.004, 0.05), _u(0.004, 0.008), (0.004, 0.008),
+                                 "MuJoCo contact solref time constant (smaller = stiffer; "
+                                 "0.004 s: tip sinks < 1 mm at rest)"),
+    "imu_misalign_deg": Param((0.0, 0.0, 0.0), "deg", (-20.0, 20.0), _n(0.0, 1.0),
+                              (-3.0, 3.0), "MPU6050 breakout mounting, roll/pitch/yaw"),
+    "imu_accel_scale": Param(1.0, "", (0.5, 1.5), _u(0.97, 1.03), (0.97, 1.03),
+                             "accelerometer sensitivity (datasheet tolerance +-3 %)"),
+    "imu_gyro_scale": Param(1.0, "", (0.5, 1.5), _u(0.97, 1.03), (0.97, 1.03),
+                            "gyro sensitivity (datasheet tolerance +-3 %)"),
+    "imu_accel_bias_mg": Param((0.0, 0.0, 0.0), "mg", (-200.0, 200.0), _n(0.0, 10.0),
+                               (-30.0, 30.0), "residual accel bias after calibration"),
+    "imu_gyro_bias_dps": Param((0.0, 0.0, 0.0), "deg/s", (-50.0, 50.0), _n(0.0, 1.0),
+                               (-3.0, 3.0), "residual gyro bias after calibration"),
+}
+
+DISTS = {"uniform": ("low", "high"), "normal": ("mean", "sd"),
+         "lognormal": ("median", "sigma"), "fixed": ("value",)}
+
+
+def _is_num(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def check_value(name: str, v: Any, source: str = "robot config") -> float | tuple:
+    """The value as float (or 3-tuple), or :class:`BadInput` naming it and the fix."""
+    if name not in PARAMS:
+        raise BadInput(f"{source}: unknown parameter {name!r}: valid parameters are "
+                       f"{', '.join(PARAMS)}")
+    p = PARAMS[name]
+    lo, hi = p.valid
+    unit = f" {p.unit}" if p.unit else ""
+    if p.size == 3:
+        if not (isinstance(v, (list, tuple)) and len(v) == 3 and all(_is_num(x) for x in v)):
+            raise BadInput(f"{source}: {name} = {v!r} is invalid: give 3 numbers (x, y, z), "
+                           f"e.g. {name} = [0, 0, 0]")
+        bad = [x for x in v if not lo <= x <= hi]
+        if bad:
+            raise BadInput(f"{source}: {name} = {list(v)!r} is out of range: give each axis "
+                           f"in [{lo:g}, {hi:g}]{unit}")
+        return tuple(float(x) for x in v)
+    if not _is_num(v):
+        raise BadInput(f"{source}: {name} = {v!r} is invalid: give a number{unit}, e.g. "
+                       f"{name} = {p.nominal:g}")
+    if not lo <= v <= hi:
+        what = ("the SG90's rating" if name == "supply_voltage_v" else "its physical range")
+        raise BadInput(f"{source}: {name} = {v!r} is outside {what}: give a value in "
+                       f"[{lo:g}, {hi:g}]{unit}")
+    return float(v)
+
+
+def check_dist(name: str, d: Any, source: str = "robot config") -> dict[str, Any]:
+    """A validated distribution table for parameter ``name``."""
+    if name not in PARAMS:
+        raise BadInput(f"{source}: [distributions] names unknown parameter {name!r}: valid "
+                       f"parameters are {', '.join(PARAMS)}")
+    if not isinstance(d, dict) or "dist" not in d:
+        raise BadInput(f"{source}: distribution of {name} = {d!r} is invalid: give a table, "
+                       f"e.g. {name} = {{ dist = \"uniform\", low = 1, high = 2 }}")
+    kind = d["dist"]
+    if kind not in DISTS:
+        raise BadInput(f"{source}: distribution {kind!r} of {name} is unknown: use one of "
+                       f"{', '.join(DISTS)}")
+    need = DISTS[kind]
+    extra = sorted(set(d) - set(need) - {"dist"})
+    missing = [k for k in need if k not in d]
+    if extra or missing:
+        raise BadInput(f"{source}: distribution of {name} ({kind}) needs exactly "
+                       f"{', '.join(need)}; got {'unknown ' + extra[0] if extra else 'no ' + missing[0]}")
+    for k in need:
+        if not _is_num(d[k]):
+            raise BadInput(f"{source}: {name}.{k} = {d[k]!r} is invalid: give a number")
+    if kind == "uniform" and not d["low"] <= d["high"]:
+        raise BadInput(f"{source}: {name}: uniform low {d['low']} > high {d['high']}: swap them")
+    if kind in ("normal", "lognormal") and d[need[1]] < 0:
+        raise BadInput(f"{source}: {name}.{need[1]} = {d[need[1]]} is negative: give >= 0")
+    if kind == "lognormal" and d["median"] <= 0:
+        raise BadInput(f"{source}: {name}.median = {d['median']} must be > 0")
+    lo, hi = PARAMS[name].valid
+    span = {"uniform": (d.get("low"), d.get("high")), "fixed": (d.get("value"),) * 2,
+            "normal": (d.get("mean"),) * 2, "lognormal": (d.get("median"),) * 2}[kind]
+    if not (lo <= span[0] and span[1] <= hi):
+        raise BadInput(f"{source}: distribution of {name} reaches outside [{lo:g}, {hi:g}] "
+                       f"{PARAMS[name].unit}: give values inside it")
+    return dict(d)
+
+
+def _draw(d: dict[str, Any], rng: np.random.Generator, size: int) -> np.ndarray:
+    kind = d["dist"]
+    if kind == "uniform":
+        return rng.uniform(d["low"], d["high"], size)
+    if kind == "normal":
+        return rng.normal(d["mean"], d["sd"], size)
+    if kind == "lognormal":
+        return d["median"] * np.exp(rng.normal(0.0, d["sigma"], size))
+    return np.full(size, float(d["value"]))
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """One robot: every parameter's value (units in :data:`PARAMS`)."""
+
+    values: dict[str, Any]
+    variant: int = 0
+
+    def __getitem__(self, name: str):
+        return self.values[name]
+
+    def to_toml(self) -> str:
+        """``[params]`` table text that ``--robot-config`` accepts."""
+        lines = ["[params]"]
+        for k, v in self.values.items():
+            if isinstance(v, tuple):
+                lines.append(f"{k} = [{', '.join(repr(float(x)) for x in v)}]")
+            else:
+                lines.append(f"{k} = {float(v)!r}")
+        return "\n".join(lines) + "\n"
+
+
+def nominal() -> SimParams:
+    return SimParams({k: p.nominal for k, p in PARAMS.items()})
+
+
+def make_params(variant: int = 0, fixed: dict[str, Any] | None = None,
+                dists: dict[str, dict[str, Any]] | None = None,
+                source: str = "robot config") -> SimParams:
+    """Variant ``variant`` (0 = nominal) with ``fixed`` values and ``dists`` overrides.
+
+    Every parameter's draw is made for N >= 1 whether or not it is fixed, so fixing one
+    parameter leaves the others' draws unchanged."""
+    if isinstance(variant, bool) or not isinstance(variant, int) or variant < 0:
+        raise BadInput(f"variant {variant!r} is invalid: give a whole number >= 0 "
+                       "(0 = the nominal robot), e.g. --variant 3")
+    fixed = {k: check_value(k, v, source) for k, v in (fixed or {}).items()}
+    dists = {k: check_dist(k, d, source) for k, d in (dists or {}).items()}
+    rng = np.random.default_rng([VARIANT_STREAM, variant])
+    values: dict[str, Any] = {}
+    for name, p in PARAMS.items():
+        d = dists.get(name, p.dist)
+        draw = np.clip(_draw(d, rng, p.size), *p.clip) if name not in dists else _draw(d, rng, p.size)
+        if name in fixed:
+            values[name] = fixed[name]
+        elif variant == 0:
+            values[name] = p.nominal
+        else:
+            v = tuple(float(x) for x in draw) if p.size == 3 else float(draw[0])
+            values[name] = check_value(name, v, f"{source} (variant {variant})")
+    return SimParams(values, variant)
+
+
+def load_robot_config(path: str | Path | None, variant: int = 0) -> SimParams:
+    """Read a ``--robot sim`` robot config (see module doc) and make variant ``variant``."""
+    if path is None:
+        return make_params(variant)
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"robot config {str(p)!r} cannot be read ({exc.__class__.__name__}): "
+                       "check the path") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInput(f"robot config {str(p)!r} is not valid TOML ({exc}): fix the file") from None
+    unknown = sorted(set(data) - {"params", "distributions"})
+    if unknown:
+        raise BadInput(f"robot config {str(p)!r}: unknown table or key {unknown[0]!r}: a sim "
+                       "robot config has only [params] and [distributions]")
+    for t in ("params", "distributions"):
+        if not isinstance(data.get(t, {}), dict):
+            raise BadInput(f"robot config {str(p)!r}: {t} must be a table, [{t}]")
+    return make_params(variant, data.get("params"), data.get("distributions"), str(p))
