@@ -24,8 +24,10 @@ def test_sim_crawl_with_defaults_then_report(tmp_path, capsys):
 
 
 def test_pi_emulated_learns_through_the_device_layer(tmp_path, capsys):
+    # --confirm 0: this checks the device layer; the fake MPU6050 point-samples the 1 ms
+    # physics at 200 Hz (no DLPF yet), so its estimates scatter too much to confirm
     code, out, err = run(capsys, "train", "--robot", "pi", "--emulate", "--task", "crawl",
-                         "--out", str(tmp_path / "r"))
+                         "--confirm", "0", "--out", str(tmp_path / "r"))
     assert code == 0, err
     rows = read_rows(tmp_path / "r")
     assert rows and rows[-1]["true_dx_cm"] != ""  # emulation knows the truth, for the record
@@ -73,8 +75,21 @@ def test_real_pi_without_i2c_is_a_one_line_hardware_error(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
-def test_turn_with_defaults_converges(tmp_path, capsys):
+def test_a_turn_the_robot_cannot_make_is_told_so(tmp_path, capsys):
+    # the nominal robot turns by at most ~0.2 deg a stroke: -4 deg is out of its reach
     code, out, err = run(capsys, "train", "--task", "turn", "--quiet", "--out", str(tmp_path / "t"))
+    assert code == 3 and "cannot make the requested stroke" in out and "best measured" in out
+    result = __import__("json").loads((tmp_path / "t" / "result.json").read_text())
+    assert result["status"] == "cannot_reach" and result["generations"] < 200
+    assert abs(result["best_stroke"]["dheading_deg"]) < 1.0
+    assert not (tmp_path / "t" / "network.json").exists()  # nothing trained to keep
+
+
+def test_turn_on_a_robot_that_can_turn_converges(tmp_path, capsys):
+    strong = tmp_path / "strong.toml"
+    strong.write_text("[params]\nmass_servo_kg = 0.045\ntorque_scale = 2.0\n")
+    code, out, err = run(capsys, "train", "--task", "turn", "--turn", "-2", "--robot-config",
+                         str(strong), "--quiet", "--out", str(tmp_path / "t"))
     assert code == 0, out + err
 
 
@@ -88,7 +103,7 @@ def test_init_network_is_the_start_of_a_crawl_run(tmp_path, capsys):
     assert code == 0, err
     first = read_rows(tmp_path / "b")[0]
     # no exploration: generation 1 is the given network's own stroke
-    assert int(first["trials"]) == 1 + int(first["probes"])
+    assert int(first["trials"]) == 1 + int(first["probes"]) + int(first["confirms"])
     from onearm.learner.network import load_network
 
     y = load_network(net).forward(float(first["input"]))

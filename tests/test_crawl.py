@@ -136,7 +136,8 @@ def test_crawl_on_a_known_response_converges_and_counts_every_stroke(tmp_path):
     assert res.status == "converged"
     assert res.trials == robot.strokes == int(rows[-1]["trials"])
     explored = 16 + 2  # the Latin hypercube, then its two best once more
-    assert sum(int(r["probes"]) for r in rows) + len(rows) + explored == robot.strokes
+    assert sum(int(r["probes"]) + int(r["confirms"]) for r in rows) + len(rows) + explored \
+        == robot.strokes  # confirmation repeats are counted strokes too
     assert abs(float(rows[-1]["true_dx_cm"]) - 3.0) < 0.5
 
 

@@ -79,15 +79,20 @@ pytest.importorskip("mujoco")
 
 
 def test_cli_reach_with_learned_sim_strokes(tmp_path, capsys):
-    assert main(["train", "--task", "crawl", "--quiet", "--out", str(tmp_path / "c")]) == 0
-    assert main(["train", "--task", "turn", "--turn", "-4", "--quiet",
+    # the nominal robot (two 9 g SG90s) turns by at most ~0.2 deg a stroke; a robot with
+    # heavier servos of twice the torque turns by up to ~3 deg (docs/simulator.md)
+    strong = tmp_path / "strong.toml"
+    strong.write_text("[params]\nmass_servo_kg = 0.045\ntorque_scale = 2.0\n")
+    robot = ["--robot-config", str(strong)]
+    assert main(["train", "--task", "crawl", *robot, "--quiet", "--out", str(tmp_path / "c")]) == 0
+    assert main(["train", "--task", "turn", "--turn", "-2", *robot, "--quiet",
                  "--out", str(tmp_path / "t")]) == 0
     code = main(["reach", "--goal", "30", "-10", "--crawl", str(tmp_path / "c"), "--turn",
-                 str(tmp_path / "t"), "--out", str(tmp_path / "g")])
+                 str(tmp_path / "t"), *robot, "--out", str(tmp_path / "g")])
     out = capsys.readouterr().out
     assert code == 0 and "reached" in out
     r = json.loads((tmp_path / "g" / "result.json").read_text())
-    assert r["true_distance_cm"] < 5  # the IMU's dead reckoning drifts a little
+    assert r["true_distance_cm"] < 8  # the IMU's dead reckoning drifts over ~20 strokes
 
 
 def test_cli_reach_refuses_a_run_of_the_wrong_task(tmp_path, capsys):

@@ -27,7 +27,7 @@ TASKS = ("target", "crawl", "turn")
 #: gradient, where the paper's robot used H = 20 (section 4); measured in BENCHMARKS.md.
 _PHYSICAL = {"robot": "sim", "hidden": 20, "lr": 0.03, "optimizer": "gd", "tolerance": 0.5,
              "max_generations": 200, "explore_strokes": 16, "probe_step": 0.05,
-             "trust_region": True}
+             "trust_region": True, "confirm_strokes": 2}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "target": {},
     "crawl": dict(_PHYSICAL),
@@ -137,6 +137,12 @@ class RunConfig:
     """How much worse than the best (loss units: about cm for ``crawl``) a stroke must be
     for the trust region to go back."""
 
+    confirm_strokes: int = 0
+    """Physical tasks: repeats of a stroke within tolerance (each a counted trial) that
+    must all be within tolerance too before the run has converged; 2 by default for
+    ``crawl`` and ``turn`` (0 = one stroke's reading is enough). Not for ``crawl`` with
+    ``required_dx_cm = None``."""
+
     robot_config: str | None = None
     """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml);
     ``sim``: the simulated robot's parameters and variant distributions TOML
@@ -173,6 +179,7 @@ class RunConfig:
         _int("explore_strokes", self.explore_strokes, 0, "--explore 16")
         _int("patience", self.patience, 1, "patience = 20")
         _int("variant", self.variant, 0, "--variant 3")
+        _int("confirm_strokes", self.confirm_strokes, 0, "--confirm 2")
         if self.variant and self.robot != "sim":
             raise BadInput(f"variant {self.variant} is for --robot sim only: drop --variant")
         _positive("trust_margin", self.trust_margin, "trust_margin = 0.5")

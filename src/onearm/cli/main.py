@@ -84,6 +84,9 @@ def _add_train(sub) -> None:
     p.add_argument("--probe-step", type=_number, help="physical tasks: probe size, network units")
     p.add_argument("--explore", type=_whole, dest="explore_strokes",
                    help="physical tasks: exploration strokes before generation 1 (default 16)")
+    p.add_argument("--confirm", type=_whole, dest="confirm_strokes",
+                   help="physical tasks: repeats that must confirm a converged stroke "
+                   "(default 2)")
     p.add_argument("--robot-config", help="pi: servo calibration and wiring TOML; sim: robot "
                    "parameters and variant distributions TOML")
     p.add_argument("--variant", type=_whole, help="sim: robot N of the population (default 0 = "
@@ -128,7 +131,7 @@ TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",
                 "max_generations", "optimizer", "schedule", "decay", "angle_range",
                 "input_value", "required_dx_cm", "heading_tolerance_deg", "turn_deg",
                 "init_network", "gradient", "probe_step", "explore_strokes", "robot_config",
-                "emulate", "variant")
+                "emulate", "variant", "confirm_strokes")
 
 
 def _config_from_args(args) -> Any:
@@ -211,6 +214,15 @@ def _print_result(result) -> int:
               f"report: onearm report {result.run_dir}")
         return 0
     gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
+    if result.status == "cannot_reach":
+        b = result.best or {}
+        at = "  ".join(f"servo{k + 1} {num(a)} deg" for k, a in enumerate(b.get("angles_deg", [])))
+        print(f"this robot cannot make the requested stroke: after {gens} ({result.trials} "
+              f"strokes) its best measured stroke was dx {num(b.get('dx_cm'))} cm, heading "
+              f"{num(b.get('dheading_deg'))} deg ({at})")
+        print(f"all records kept in {result.run_dir}; ask for less (--distance, --turn) "
+              "or a larger --tolerance")
+        return 3
     print(f"not converged after {gens}: {cols}; error {errs}")
     print(f"all records kept in {result.run_dir}; try a larger --max-generations or --lr, "
           "or a larger --tolerance")

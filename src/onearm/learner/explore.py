@@ -1,4 +1,4 @@
-"""Exploration before learning (Latin-hypercube strokes, the best re-tested) and the trust region that returns to the best network after a much worse stroke."""
+"""Exploration before learning (Latin-hypercube strokes, the best re-tested), the trust region that returns to the best network after a much worse stroke, and :class:`Reach` (a converged stroke is confirmed by repeats; a robot that cannot make the request is told so)."""
 
 from __future__ import annotations
 
@@ -107,3 +107,71 @@ def fit_outputs(net: Network, x: float, y_target: np.ndarray, tol: float = 1e-4,
             return
         lm.step(net, x, dy, step)
 
+
+
+#: Re-explorations (after the trust region stalled) that found nothing better, after
+#: which a physical task whose best stroke is still outside tolerance ends: the robot
+#: cannot make the requested stroke (it is told so, with its best measured stroke).
+REACH_RESTARTS = 2
+
+
+class Reach:
+    """Convergence in truth for physical tasks: confirmation and the cannot-reach check.
+
+    * :meth:`confirm`: a stroke within tolerance is repeated ``n`` times (each a counted
+      trial, shown to the task's response model); the run has converged only if every
+      repeat's measured error is within tolerance too. One good reading of a stroke next
+      to a cliff of the landscape, or a lucky estimate, is not a trained stroke.
+    * :meth:`see` keeps the best measured stroke of the run (the smallest
+      :meth:`Task.miss`); :meth:`cannot_reach` is true once ``REACH_RESTARTS``
+      re-explorations found nothing better while that best stroke is outside tolerance.
+    """
+
+    def __init__(self) -> None:
+        self.best_miss = math.inf
+        self.best: dict[str, Any] | None = None
+        self.failed_restarts = 0
+
+    def see(self, task: Task, outcome) -> None:
+        miss = task.miss(outcome) if hasattr(task, "miss") else None
+        if miss is not None and miss < self.best_miss:
+            self.best_miss = float(miss)
+            self.best = {"angles_deg": [float(a) for a in outcome.angles_deg],
+                         "dx_cm": float(outcome.dx_cm), "dy_cm": float(outcome.dy_cm),
+                         "dheading_deg": float(outcome.dheading_deg)}
+
+    @staticmethod
+    def confirm(task: Task, y: np.ndarray, n: int, trial) -> tuple[bool, list[float]]:
+        """Repeat stroke ``y`` through ``trial`` until ``n`` repeats were measured; (all
+        of them within tolerance, the repeats' misses). Stops at the first measured
+        repeat outside tolerance; an unmeasurable repeat (NaN: the robot never came to
+        rest) is neither for nor against and is made again, at most ``n`` times."""
+        misses: list[float] = []
+        measured = 0
+        for _ in range(2 * n):
+            o = trial(y)
+            task.observe(y, o)
+            misses.append(float(task.miss(o)))
+            if math.isinf(misses[-1]):
+                continue
+            if not misses[-1] <= 0:
+                return False, misses
+            measured += 1
+            if measured == n:
+                return True, misses
+        return False, misses
+
+    def restart_failed(self) -> None:
+        self.failed_restarts += 1
+
+    def cannot_reach(self) -> bool:
+        return self.failed_restarts >= REACH_RESTARTS and self.best_miss > 0
+
+    def get_state(self) -> dict[str, Any]:
+        return {"best_miss": self.best_miss if math.isfinite(self.best_miss) else None,
+                "best": self.best, "failed_restarts": self.failed_restarts}
+
+    def set_state(self, state: dict[str, Any] | None) -> None:
+        if state:
+            self.best_miss = math.inf if state["best_miss"] is None else state["best_miss"]
+            self.best, self.failed_restarts = state["best"], state["failed_restarts"]

@@ -26,6 +26,7 @@ from onearm.errors import BadInput
 from onearm.factory import make_angle_map, make_robot, make_task
 from onearm.learner.angles import AngleMap
 from onearm.learner.explore import (
+    Reach,
     TrustRegion,
     _explore,
     fit_outputs,
@@ -52,18 +53,25 @@ class Result:
     """How a run ended."""
 
     status: str
-    """``converged`` or ``not_converged`` (max generations reached)."""
+    """``converged``, ``not_converged`` (max generations reached) or ``cannot_reach``
+    (a physical task's robot cannot make the requested stroke: see ``best``)."""
     generations: int
     trials: int
     error: list[float]
     angles_deg: list[float]
     run_dir: Path
     network: Network | None = field(default=None, repr=False)
+    best: dict[str, Any] | None = None
+    """Physical tasks: the best measured stroke of the run (angles_deg, dx_cm, dy_cm,
+    dheading_deg)."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "generations": self.generations, "trials": self.trials,
-                "error": self.error, "angles_deg": self.angles_deg,
-                "onearm_version": __version__}
+        d = {"status": self.status, "generations": self.generations, "trials": self.trials,
+             "error": self.error, "angles_deg": self.angles_deg,
+             "onearm_version": __version__}
+        if self.best is not None:
+            d["best_stroke"] = _json_best(self.best)
+        return d
 
 
 def columns_for(task: Task) -> list[str]:
@@ -100,10 +108,10 @@ def train(config: RunConfig, run_dir: str | Path, *, resume: bool = False,
             return Result(r["status"], r["generations"], r["trials"], r["error"],
                           r["angles_deg"], run_dir)
         last = info.last
-        if last is not None and (last.get("converged")
+        if last is not None and (last.get("converged") or last.get("cannot_reach")
                                  or info.completed >= config.max_generations):
             with log:  # killed after its last generation, before the end was written
-                return _finish(log, last, bool(last.get("converged")))
+                return _finish(log, last, _status(last))
         state, start = info.state, info.completed + 1
     else:
         config.validate()
@@ -147,6 +155,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                          config.step_every, momentum=config.momentum,
                          max_step=config.max_step)
     trust = TrustRegion(config.trust_margin) if config.trust_region else None
+    reach = Reach()
     trials = 0
     if state is not None:
         net.set_params(np.asarray(state["params"], dtype=float))
@@ -157,6 +166,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         trials, x = state["trials"], state["input"]
         if trust is not None:
             trust.set_state(state["trust"])
+        reach.set_state(state.get("reach"))
 
     strokes: list[tuple[str, Outcome]] = []
 
@@ -165,6 +175,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         trials += 1
         outcome = robot.perform(amap.denormalize(y))
         strokes.append((kind, outcome))
+        reach.see(task, outcome)
         return outcome
 
     t0 = time.perf_counter()
@@ -187,6 +198,13 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         loss = task.loss(err)
         converged = task.converged(err)
         lr = opt.schedule.lr(g)
+        cannot = False
+        if converged and config.confirm_strokes and getattr(task, "miss", None) is not None \
+                and task.miss(outcome) is not None:
+            # converged in truth: the same stroke again, each repeat within tolerance
+            converged, _ = Reach.confirm(task, y, config.confirm_strokes,
+                                         lambda yp: perform(yp, "confirm"))
+            task.confirms = sum(k == "confirm" for k, _ in strokes)
         if not converged and trust is not None and config.explore_strokes and trust.stalled(g):
             # stuck on a local optimum: explore again, start over from a better stroke
             best, best_loss = explore()
@@ -195,6 +213,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                 trust.restart(best_loss, net, g)
             else:
                 trust.last_improvement = g
+                reach.restart_failed()
+                cannot = reach.cannot_reach()
         elif not converged and (trust is None or trust.judge(loss, net, opt, g)):
             grad_y = task.output_gradient(y, outcome, err, lambda yp: perform(yp, "probe"), rng)
             opt.schedule.observe(loss)
@@ -210,32 +230,47 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                "command1_deg": float(command[0]), "command2_deg": float(command[1]),
                "time_s": time.perf_counter() - t0, **task.row(outcome)}
         record = {"generation": g, "network": used, "converged": converged,
+                  "cannot_reach": cannot, "best_stroke": _json_best(reach.best),
                   "error": _json_floats(err), "angles_deg": _json_floats(angles),
                   "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
                                "trace": o.trace} for k, o in strokes if o.trace is not None],
                   "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
                             "task": task.get_state(), "trials": trials, "input": x,
-                            "trust": None if trust is None else trust.get_state()}}
+                            "trust": None if trust is None else trust.get_state(),
+                            "reach": reach.get_state()}}
         log.append(row, record)
         if progress is not None:
             progress(g, config.max_generations, err, converged)
-        if converged:
-            return _finish(log, record, True)
-    return _finish(log, record, False)
+        if converged or cannot:
+            return _finish(log, record, _status(record))
+    return _finish(log, record, "not_converged")
 
 
-def _finish(log: RunLog, record: dict[str, Any], converged: bool) -> Result:
+def _status(record: dict[str, Any]) -> str:
+    if record.get("converged"):
+        return "converged"
+    return "cannot_reach" if record.get("cannot_reach") else "not_converged"
+
+
+def _finish(log: RunLog, record: dict[str, Any], status: str) -> Result:
     """End the run from its last generation's record: the trained network (if it
     converged) and result.json."""
     net = Network.from_dict(record["network"])
-    if converged:
+    if status == "converged":
         log.save_trained(net.to_json())
-    result = Result("converged" if converged else "not_converged", record["generation"],
-                    record["after"]["trials"], record["error"], record["angles_deg"],
-                    log.folder, net)
+    result = Result(status, record["generation"], record["after"]["trials"], record["error"],
+                    record["angles_deg"], log.folder, net, record.get("best_stroke"))
     log.write_result(result.to_dict())
     return result
+
+
+def _json_best(best: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The best stroke for JSON: non-finite measurements as null."""
+    if best is None:
+        return None
+    return {k: (_json_floats(v) if isinstance(v, list)
+                else (float(v) if math.isfinite(v) else None)) for k, v in best.items()}
 
 
 def _json_floats(values) -> list[float | None]:

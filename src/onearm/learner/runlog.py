@@ -185,7 +185,7 @@ class RunLog:
                 except (OSError, json.JSONDecodeError):
                     raise BadInput(f"{str(folder / RESULT)!r} is corrupt: delete it to "
                                    "resume the run") from None
-                if result.get("status") in ("converged", "not_converged"):
+                if result.get("status") in ("converged", "not_converged", "cannot_reach"):
                     lock.close()
                     states = _complete_lines(folder / NETS)
                     return None, Resumed(config, len(states), None, result)

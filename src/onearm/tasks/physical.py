@@ -44,8 +44,9 @@ class _PhysicalTask:
 
     def __init__(self, gradient: str, probe_step: float):
         self.response = ResponseModel(self.fields, gradient, probe_step)
-        self.extra_columns = MEASURED + TRUE + ("probes",)
+        self.extra_columns = MEASURED + TRUE + ("probes", "confirms")
         self._probes = 0
+        self.confirms = 0  # confirmation strokes of this generation (set by the loop)
 
     def output_gradient(self, y, outcome, error, trial, rng) -> np.ndarray:
         counted = [0]
@@ -68,8 +69,15 @@ class _PhysicalTask:
     def row(self, outcome: Outcome) -> dict[str, float]:
         r = {f: float(getattr(outcome, f)) for f in MEASURED + TRUE}
         r["probes"] = self._probes
-        self._probes = 0
+        r["confirms"] = self.confirms
+        self._probes = self.confirms = 0
         return r
+
+    def miss(self, outcome: Outcome) -> float | None:
+        """How far the measured stroke lies outside the tolerance, in tolerances (<= 0:
+        within it on every component; inf: unmeasurable). ``None`` when the task has no
+        fixed request to confirm (``crawl`` with ``required_dx_cm=None``)."""
+        raise NotImplementedError
 
     def get_state(self) -> dict[str, Any]:
         return {"response": self.response.get_state()}
@@ -122,6 +130,14 @@ class Crawl(_PhysicalTask):
         best_before, best_recent = np.nanmax(h[:-p]), np.nanmax(h[-p:])
         return bool(best_recent - best_before < self.tol and h[-1] >= best_recent - self.tol)
 
+    def miss(self, outcome: Outcome) -> float | None:
+        if self.required is None:
+            return None
+        dx, dh = float(outcome.dx_cm), float(outcome.dheading_deg)
+        if not (math.isfinite(dx) and math.isfinite(dh)):
+            return math.inf
+        return max(abs(self.required - dx) / self.tol, abs(dh) / self.htol) - 1.0
+
     def get_state(self) -> dict[str, Any]:
         return {**super().get_state(), "history": self.history}
 
@@ -164,6 +180,10 @@ class Turn(_PhysicalTask):
 
     def converged(self, error: np.ndarray) -> bool:
         return bool(abs(error[0]) <= self.tol)
+
+    def miss(self, outcome: Outcome) -> float:
+        dh = float(outcome.dheading_deg)
+        return abs(self.turn - dh) / self.tol - 1.0 if math.isfinite(dh) else math.inf
 
     def loss(self, error: np.ndarray) -> float:
         return float(0.5 * error[0] ** 2)

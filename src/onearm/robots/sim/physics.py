@@ -153,7 +153,7 @@ class SimPhysics:
         self._fv = int(m.jnt_dofadr[jnt])
         self._gravity_f = tuple(float(g) for g in m.opt.gravity)
         self._site_r_f = tuple(float(c) for c in self._site_r)
-        self._steps, self._cache, self._interval = 0, (-2, None), None
+        self._steps, self._interval = 0, None
         self.home_deg = np.zeros(2)
         self.reset()
 
@@ -256,7 +256,7 @@ class SimPhysics:
     def _mark(self, reset: bool = False) -> None:
         """Remember the chassis orientation and velocity before a step (for read_imu)."""
         if reset:
-            self._steps, self._cache, self._interval = 0, (-2, None), None
+            self._steps, self._interval = 0, None
         d = self.data
         self._prev_quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
         self._prev_vel = d.qvel[self._fv:self._fv + 6].tolist()
@@ -274,42 +274,20 @@ class SimPhysics:
     def read_imu(self) -> tuple[np.ndarray, np.ndarray]:
         """True specific force (m/s^2) and angular velocity (rad/s) at the IMU site.
 
-        Both are those of the motion the integrator actually produced over the last
-        physics step: specific force = (site velocity now - site velocity before the
-        step) / dt - gravity, in the site frame; rate = the chassis angular velocity
-        now. MuJoCo's own ``accelerometer``/``gyro`` sensors report the explicit
-        acceleration ``qacc`` at the start of the step, which the ``implicitfast``
-        integrator does not follow (its implicit actuator/joint damping couples into
-        the chassis): at the off-centre site their double integral misses the chassis
-        motion by ~0.7 cm per good stroke (docs/simulator.md). A real accelerometer
-        measures the motion that happens, so this one does too.
-        """
-        d = self.data
-        quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
-        vel = d.qvel[self._fv:self._fv + 6].tolist()
-        v1 = self._site_velocity(quat, vel)
-        if self._cache[0] == self._steps - 1:  # read right after the previous step
-            v0 = self._cache[1]
-        else:
-            v0 = self._site_velocity(self._prev_quat, self._prev_vel)
-        self._cache = (self._steps, v1)
-        gx, gy, gz = self._gravity_f
-        f = ((v1[0] - v0[0]) / self.dt - gx, (v1[1] - v0[1]) / self.dt - gy,
-             (v1[2] - v0[2]) / self.dt - gz)
-        w0, x0, y0, z0 = quat
-        f_body = np.array(_rotate((w0, -x0, -y0, -z0), f))  # world -> chassis axes
-        w_body = np.array(vel[3:6])
-        if self._site_rotated:
-            return self._site_R.T @ f_body, self._site_R.T @ w_body
-        return f_body, w_body
-
-    def read_imu_interval(self) -> tuple[np.ndarray, np.ndarray]:
-        """As :meth:`read_imu`, but the specific force is the mean over the time since the
-        previous call (or since the last reset/set_state): the site's velocity change over
-        that interval / its length - gravity. Read at a fixed sample rate coarser than the
-        physics step, this is what a sampled accelerometer integrates to (a point sample
-        of the last step would alias the contact jolts); the rate is the chassis angular
-        velocity now."""
+        Both are those of the motion the integrator actually produced: specific force =
+        the site's velocity change since the previous call (or over the last physics
+        step, the first time after a reset or set_state) / that interval - gravity, in
+        the site frame; rate = the chassis angular velocity now. Read every physics step
+        it is the step's mean acceleration; read at a sample rate coarser than the step
+        it is the mean over the sample interval, what a sampled accelerometer
+        integrates to (a point sample of the last step would alias the contact jolts:
+        1 cm of error per good stroke at 1 ms steps and 500 Hz samples). MuJoCo's own
+        ``accelerometer``/``gyro`` sensors report the explicit acceleration ``qacc`` at
+        the start of the step, which the ``implicitfast`` integrator does not follow
+        (its implicit actuator/joint damping couples into the chassis): at the
+        off-centre site their double integral missed the chassis motion by ~0.7 cm per
+        good stroke (docs/simulator.md). A real accelerometer measures the motion that
+        happens, so this one does too."""
         d = self.data
         quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
         vel = d.qvel[self._fv:self._fv + 6].tolist()

@@ -115,7 +115,7 @@ class SimRobot:
             step_count[0] += 1
             i = step_count[0]
             if i % every == 0:
-                a, g = ph.read_imu_interval()
+                a, g = ph.read_imu()
                 acc.append(a)
                 gyr.append(g)
             if self.trace and i % tr_every == 0:
