@@ -124,7 +124,7 @@ def parser() -> argparse.ArgumentParser:
 #: Modules that add subcommands: each has ``add_commands(subparsers) -> {name: handler}``,
 #: where ``handler(args) -> exit code``. They must import nothing heavy at module level.
 COMMAND_MODULES: tuple[str, ...] = ("onearm.cli.hardware", "onearm.cli.sweep", "onearm.cli.animate",
-                                     "onearm.cli.reach")
+                                     "onearm.cli.reach", "onearm.cli.sysid")
 
 
 TRAIN_FIELDS = ("robot", "task", "hidden", "lr", "tolerance", "target", "seed",

@@ -169,12 +169,17 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         reach.set_state(state.get("reach"))
 
     strokes: list[tuple[str, Outcome]] = []
+    measured: list[dict[str, Any]] = []  # every stroke's command and measured motion
 
     def perform(y: np.ndarray, kind: str) -> Outcome:
         nonlocal trials
         trials += 1
-        outcome = robot.perform(amap.denormalize(y))
+        command = amap.denormalize(y)
+        outcome = robot.perform(command)
         strokes.append((kind, outcome))
+        measured.append({"kind": kind, "command_deg": _json_floats(command),
+                         "measured": _json_floats([outcome.dx_cm, outcome.dy_cm,
+                                                   outcome.dheading_deg])})
         reach.see(task, outcome)
         return outcome
 
@@ -190,6 +195,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     for g in range(start, config.max_generations + 1):
         if g > 1:
             strokes.clear()  # generation 1 also records the first exploration strokes
+            measured.clear()
         used = net.to_dict()
         y = net.forward(x)
         outcome = perform(y, "main")
@@ -204,7 +210,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
             # converged in truth: the same stroke again, each repeat within tolerance
             converged, _ = Reach.confirm(task, y, config.confirm_strokes,
                                          lambda yp: perform(yp, "confirm"))
-            task.confirms = sum(k == "confirm" for k, _ in strokes)
+            task.confirms = sum(m["kind"] == "confirm" for m in measured)
         if not converged and trust is not None and config.explore_strokes and trust.stalled(g):
             # stuck on a local optimum: explore again, start over from a better stroke
             best, best_loss = explore()
@@ -234,6 +240,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                   "error": _json_floats(err), "angles_deg": _json_floats(angles),
                   "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
                                "trace": o.trace} for k, o in strokes if o.trace is not None],
+                  "measured": list(measured),
                   "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
                             "task": task.get_state(), "trials": trials, "input": x,

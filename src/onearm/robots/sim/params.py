@@ -262,10 +262,8 @@ def make_params(variant: int = 0, fixed: dict[str, Any] | None = None,
     return SimParams(values, variant)
 
 
-def load_robot_config(path: str | Path | None, variant: int = 0) -> SimParams:
-    """Read a ``--robot sim`` robot config (see module doc) and make variant ``variant``."""
-    if path is None:
-        return make_params(variant)
+def read_robot_config(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The validated ``[params]`` and ``[distributions]`` tables of a sim robot config."""
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
@@ -281,4 +279,14 @@ def load_robot_config(path: str | Path | None, variant: int = 0) -> SimParams:
     for t in ("params", "distributions"):
         if not isinstance(data.get(t, {}), dict):
             raise BadInput(f"robot config {str(p)!r}: {t} must be a table, [{t}]")
-    return make_params(variant, data.get("params"), data.get("distributions"), str(p))
+    fixed = {k: check_value(k, v, str(p)) for k, v in data.get("params", {}).items()}
+    dists = {k: check_dist(k, d, str(p)) for k, d in data.get("distributions", {}).items()}
+    return fixed, dists
+
+
+def load_robot_config(path: str | Path | None, variant: int = 0) -> SimParams:
+    """Read a ``--robot sim`` robot config (see module doc) and make variant ``variant``."""
+    if path is None:
+        return make_params(variant)
+    fixed, dists = read_robot_config(path)
+    return make_params(variant, fixed, dists, str(path))
