@@ -52,3 +52,39 @@ def estimator_errors(n_strokes: int = 200, seed: int = 0, estimator: str = "stra
             out[k].append(getattr(o, k) - getattr(o, "true_" + k))
             out["true_" + k].append(getattr(o, "true_" + k))
     return {k: np.asarray(v) for k, v in out.items()}
+
+
+def best_stroke(params=None, coarse_deg: float = 20.0, fine_deg: float = 5.0, top: int = 2,
+                max_abs_dheading_deg: float = 5.0) -> dict[str, float]:
+    """The largest true dx a robot can make: a coarse grid over both servo ranges (ends
+    included), then a fine grid of +-2 fine steps around the ``top`` best coarse points.
+    Each stroke from the settled home pose. Returns the best row (as grid_search's) plus
+    ``strokes``, the number simulated."""
+    robot = SimRobot(seed=0, trace=False, params=params)
+    start = robot.get_state()
+    lo, hi = robot.limits_deg[:, 0], robot.limits_deg[:, 1]
+    seen: dict[tuple[float, float], dict[str, float]] = {}
+
+    def stroke(s, e):
+        s, e = float(np.clip(s, lo[0], hi[0])), float(np.clip(e, lo[1], hi[1]))
+        if (s, e) not in seen:
+            robot.set_state(start)
+            o = robot.perform([s, e])
+            seen[(s, e)] = {"shoulder_deg": s, "elbow_deg": e, "dx_cm": o.true_dx_cm,
+                            "dy_cm": o.true_dy_cm, "dheading_deg": o.true_dheading_deg}
+        return seen[(s, e)]
+
+    def ok(r):
+        return abs(r["dheading_deg"]) <= max_abs_dheading_deg
+
+    coarse = [stroke(s, e) for s in np.linspace(lo[0], hi[0], int(round((hi[0] - lo[0]) / coarse_deg)) + 1)
+              for e in np.linspace(lo[1], hi[1], int(round((hi[1] - lo[1]) / coarse_deg)) + 1)]
+    best = sorted((r for r in coarse if ok(r)), key=lambda r: -r["dx_cm"])[:top]
+    for b in best:
+        for ds in np.arange(-2, 3) * fine_deg:
+            for de in np.arange(-2, 3) * fine_deg:
+                stroke(b["shoulder_deg"] + ds, b["elbow_deg"] + de)
+    rows = [r for r in seen.values() if ok(r)]
+    out = dict(max(rows, key=lambda r: r["dx_cm"]))
+    out["strokes"] = len(seen)
+    return out

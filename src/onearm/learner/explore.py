@@ -114,14 +114,22 @@ def fit_outputs(net: Network, x: float, y_target: np.ndarray, tol: float = 1e-4,
 #: cannot make the requested stroke (it is told so, with its best measured stroke).
 REACH_RESTARTS = 2
 
+#: A confirmed stroke's mean measured error (the stroke and its repeats), as a fraction
+#: of the tolerance. The estimate of a robot whose IMU is misaligned or mis-scaled (within
+#: the datasheet's +-3 % and a 1 degree mounting error) is off by up to ~0.15 cm at 4 cm
+#: (bench/population.py), so a stroke measured at the tolerance's edge may be outside it
+#: in truth; aiming the mean inside half the tolerance leaves that margin.
+CENTRE = 0.5
+
 
 class Reach:
     """Convergence in truth for physical tasks: confirmation and the cannot-reach check.
 
     * :meth:`confirm`: a stroke within tolerance is repeated ``n`` times (each a counted
       trial, shown to the task's response model); the run has converged only if every
-      repeat's measured error is within tolerance too. One good reading of a stroke next
-      to a cliff of the landscape, or a lucky estimate, is not a trained stroke.
+      repeat's measured error is within tolerance too and their mean with the first
+      reading is within ``CENTRE`` of it. One good reading of a stroke next to a cliff of
+      the landscape, or a lucky estimate, is not a trained stroke.
     * :meth:`see` keeps the best measured stroke of the run (the smallest
       :meth:`Task.miss`); :meth:`cannot_reach` is true once ``REACH_RESTARTS``
       re-explorations found nothing better while that best stroke is outside tolerance.
@@ -141,14 +149,18 @@ class Reach:
                          "dheading_deg": float(outcome.dheading_deg)}
 
     @staticmethod
-    def confirm(task: Task, y: np.ndarray, n: int, trial) -> tuple[bool, list[float]]:
-        """Repeat stroke ``y`` through ``trial`` until ``n`` repeats were measured; (all
-        of them within tolerance, the repeats' misses). Stops at the first measured
-        repeat outside tolerance; an unmeasurable repeat (NaN: the robot never came to
-        rest) is neither for nor against and is made again, at most ``n`` times."""
+    def confirm(task: Task, y: np.ndarray, n: int, trial, first) -> tuple[bool, list[float]]:
+        """Repeat stroke ``y`` through ``trial`` until ``n`` repeats were measured. True
+        when every repeat is within tolerance and the mean error of ``first`` (the
+        generation's own stroke) and the repeats is within ``CENTRE`` of the tolerance on
+        every component; also the repeats' misses. Stops at the first measured repeat
+        outside tolerance; an unmeasurable repeat (NaN: the robot never came to rest) is
+        neither for nor against and is made again, at most ``n`` times."""
         misses: list[float] = []
-        measured = 0
+        errors = [task.scaled_error(first)]
         for _ in range(2 * n):
+            if len(errors) == n + 1:
+                break
             o = trial(y)
             task.observe(y, o)
             misses.append(float(task.miss(o)))
@@ -156,10 +168,10 @@ class Reach:
                 continue
             if not misses[-1] <= 0:
                 return False, misses
-            measured += 1
-            if measured == n:
-                return True, misses
-        return False, misses
+            errors.append(task.scaled_error(o))
+        if len(errors) < n + 1:
+            return False, misses
+        return bool(np.all(np.abs(np.mean(errors, axis=0)) <= CENTRE)), misses
 
     def restart_failed(self) -> None:
         self.failed_restarts += 1

@@ -209,7 +209,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                 and task.miss(outcome) is not None:
             # converged in truth: the same stroke again, each repeat within tolerance
             converged, _ = Reach.confirm(task, y, config.confirm_strokes,
-                                         lambda yp: perform(yp, "confirm"))
+                                         lambda yp: perform(yp, "confirm"), outcome)
             task.confirms = sum(m["kind"] == "confirm" for m in measured)
         if not converged and trust is not None and config.explore_strokes and trust.stalled(g):
             # stuck on a local optimum: explore again, start over from a better stroke

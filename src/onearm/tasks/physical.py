@@ -73,11 +73,20 @@ class _PhysicalTask:
         self._probes = self.confirms = 0
         return r
 
+    def scaled_error(self, outcome: Outcome) -> np.ndarray | None:
+        """The measured stroke's error per component in units of its tolerance (NaN:
+        unmeasurable); ``None`` when the task has no fixed request to confirm (``crawl``
+        with ``required_dx_cm=None``)."""
+        raise NotImplementedError
+
     def miss(self, outcome: Outcome) -> float | None:
         """How far the measured stroke lies outside the tolerance, in tolerances (<= 0:
-        within it on every component; inf: unmeasurable). ``None`` when the task has no
-        fixed request to confirm (``crawl`` with ``required_dx_cm=None``)."""
-        raise NotImplementedError
+        within it on every component; inf: unmeasurable); ``None`` as
+        :meth:`scaled_error`."""
+        s = self.scaled_error(outcome)
+        if s is None:
+            return None
+        return float(np.max(np.abs(s))) - 1.0 if np.all(np.isfinite(s)) else math.inf
 
     def get_state(self) -> dict[str, Any]:
         return {"response": self.response.get_state()}
@@ -130,13 +139,11 @@ class Crawl(_PhysicalTask):
         best_before, best_recent = np.nanmax(h[:-p]), np.nanmax(h[-p:])
         return bool(best_recent - best_before < self.tol and h[-1] >= best_recent - self.tol)
 
-    def miss(self, outcome: Outcome) -> float | None:
+    def scaled_error(self, outcome: Outcome) -> np.ndarray | None:
         if self.required is None:
             return None
-        dx, dh = float(outcome.dx_cm), float(outcome.dheading_deg)
-        if not (math.isfinite(dx) and math.isfinite(dh)):
-            return math.inf
-        return max(abs(self.required - dx) / self.tol, abs(dh) / self.htol) - 1.0
+        return np.array([(self.required - float(outcome.dx_cm)) / self.tol,
+                         -float(outcome.dheading_deg) / self.htol])
 
     def get_state(self) -> dict[str, Any]:
         return {**super().get_state(), "history": self.history}
@@ -181,9 +188,8 @@ class Turn(_PhysicalTask):
     def converged(self, error: np.ndarray) -> bool:
         return bool(abs(error[0]) <= self.tol)
 
-    def miss(self, outcome: Outcome) -> float:
-        dh = float(outcome.dheading_deg)
-        return abs(self.turn - dh) / self.tol - 1.0 if math.isfinite(dh) else math.inf
+    def scaled_error(self, outcome: Outcome) -> np.ndarray:
+        return np.array([(self.turn - float(outcome.dheading_deg)) / self.tol])
 
     def loss(self, error: np.ndarray) -> float:
         return float(0.5 * error[0] ** 2)
