@@ -110,12 +110,13 @@ upper arm; positive = forearm bends down.
             mass="0.008" friction="0.15 0.005 0.0001" rgba=".7 .7 .7 1"/>
 
       <!-- The arm: shoulder axis at the front, 3 cm right of centre, 9.5 cm above ground.
-           Each servo joint turns the output gear and horn (~1 g, SG90 horn); the link
-           rides on it through the gear train's backlash (a "play" joint). -->
-      <body name="shoulder_gear" pos="0.095 -0.03 0.062">
+           Bodies "upper_arm" and "forearm" are the servos' output gears and horns (~1 g,
+           SG90 horn) at the shoulder and elbow axes; each link ("*_link") rides on its
+           gear through the gear train's backlash (a "play" joint). -->
+      <body name="upper_arm" pos="0.095 -0.03 0.062">
         <joint name="shoulder" class="servo"/>
         <geom name="shoulder_horn" type="cylinder" size="0.006 0.002" zaxis="0 1 0" mass="0.001"/>
-        <body name="upper_arm">
+        <body name="upper_arm_link">
           <joint name="shoulder_play" class="play"/>
           <!-- Arm link, 7 cm (estimated, 3D-printed/aluminium bracket 10 g). -->
           <geom name="upper_arm" type="capsule" fromto="0 0 0 0.07 0 0" size="0.006" mass="0.010"
@@ -123,10 +124,10 @@ upper arm; positive = forearm bends down.
           <!-- Elbow servo (SG90, 9 g) fixed to the end of the upper arm. -->
           <geom name="elbow_servo" type="box" size="0.011 0.016 0.006" pos="0.07 0 0"
                 mass="0.009" rgba=".1 .2 .6 1"/>
-          <body name="elbow_gear" pos="0.07 0 0">
+          <body name="forearm" pos="0.07 0 0">
             <joint name="elbow" class="servo"/>
             <geom name="elbow_horn" type="cylinder" size="0.006 0.002" zaxis="0 1 0" mass="0.001"/>
-            <body name="forearm">
+            <body name="forearm_link">
               <joint name="elbow_play" class="play"/>
               <!-- Forearm link, 8 cm, 8 g (estimated). -->
               <geom name="forearm" type="capsule" fromto="0 0 0 0.08 0 0" size="0.005" mass="0.008"
