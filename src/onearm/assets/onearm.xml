@@ -9,7 +9,7 @@ Motion comes only from contact forces: the chassis has a free joint, the rear wh
 are passive (unpowered, with axle friction), the front rests on a low-friction ball
 caster. The only actuators are the two arm servos.
 
-Servo convention (read by robots/sim.py, documented in docs/simulator.md):
+Servo convention (read by robots/sim/physics.py, documented in docs/simulator.md):
 servo angle (deg, 0..180) = joint angle (deg) + 90, so joint range -90..90 deg is the
 servo's 180 deg travel (paper Table 1). Shoulder joint 0 = upper arm horizontal,
 forward; positive = arm rotates down/back. Elbow joint 0 = forearm in line with the
@@ -150,7 +150,7 @@ upper arm; positive = forearm bends down.
   </actuator>
   <sensor>
     <!-- MPU6050 as MuJoCo sees it: specific force (includes gravity) and angular
-         velocity in the site frame. Noise, bias, quantization: onearm/imu.py. -->
+         velocity in the site frame. Noise, bias, quantization: sensing/mpu6050_model.py. -->
     <accelerometer name="accel" site="imu"/>
     <gyro name="gyro" site="imu"/>
   </sensor>
@@ -158,7 +158,7 @@ upper arm; positive = forearm bends down.
   <keyframe>
     <!-- Home pose: shoulder joint -30 deg (servo 60: upper arm 30 deg above horizontal),
          elbow joint 0 (servo 90: forearm in line): tip up and clear of the ground.
-         Every stroke starts and ends here (onearm/gaits.py).
+         Every stroke starts and ends here (robots/stroke.py).
          qpos: chassis xyz, quat wxyz, wheel_left, wheel_right, shoulder, shoulder_play,
          elbow, elbow_play (rad). -->
     <key name="home" qpos="0 0 0.033 1 0 0 0 0 0 -0.5235987756 0 0 0"
