@@ -59,7 +59,7 @@ GRADIENTS = ("model", "fd", "spsa")
 #: gradient, where the paper's robot used H = 20 (section 4); measured in BENCHMARKS.md.
 _PHYSICAL = {"robot": "sim", "hidden": 20, "lr": 0.03, "optimizer": "gd", "tolerance": 0.5,
              "max_generations": 200, "explore_strokes": 16, "probe_step": 0.05,
-             "trust_region": True}
+             "trust_region": True, "confirm_strokes": 2}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "target": {},
     "crawl": dict(_PHYSICAL),
@@ -259,6 +259,13 @@ class RunConfig:
     """How much worse than the best (loss units: about cm for ``crawl``) a stroke must be
     for the trust region to go back."""
 
+    confirm_strokes: int = _field(0, flag="--confirm", parse=parse_whole, metavar="N",
+                                  example=2)
+    """Physical tasks: repeats of a stroke within tolerance (each a counted trial) that
+    must all be within tolerance too before the run has converged; 2 by default for
+    ``crawl`` and ``turn`` (0 = one stroke's reading is enough). Not for ``crawl`` with
+    ``required_dx_cm = None``."""
+
     saturation_patience: int = _field(0, flag="--saturation-patience", parse=parse_whole,
                                       metavar="N", example=20)
     """Stop the run, not converged (reason ``saturated``), after this many consecutive
@@ -270,7 +277,14 @@ class RunConfig:
 
     robot_config: str | None = _field(None, flag="--robot-config", metavar="FILE.toml",
                                       example="examples/pi.toml")
-    """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml)."""
+    """``pi``: path to the servo calibration and wiring TOML (see examples/pi.toml);
+    ``sim``: the simulated robot's parameters and variant distributions TOML
+    (docs/simulator.md; ``onearm sysid`` writes one). Default none: the nominal robot."""
+
+    variant: int = _field(0, flag="--variant", parse=parse_whole, metavar="N", example=3)
+    """``sim``: which robot of the population to simulate: 0 (default) = the nominal
+    robot, N >= 1 = draw N of the uncertain parameters (masses, frictions, supply
+    voltage, deadband, backlash, contact stiffness, IMU errors), fixed by N alone."""
 
     emulate: bool = _field(False, flag="--emulate", parse=bool, example=True)
     """``pi``: run the whole Pi stack against emulated devices fed by the simulator."""
@@ -299,6 +313,11 @@ class RunConfig:
         c.positive("max_step", self.max_step)
         c.whole("explore_strokes", self.explore_strokes, 0)
         c.whole("patience", self.patience, 1)
+        c.whole("variant", self.variant, 0)
+        c.whole("confirm_strokes", self.confirm_strokes, 0)
+        if self.variant and self.robot != "sim":
+            raise _SettingError("variant", f"--variant {self.variant} is for --robot sim only: "
+                                "drop --variant, or give --robot sim")
         c.positive("trust_margin", self.trust_margin)
         c.boolean("trust_region", self.trust_region)
         c.boolean("emulate", self.emulate)
@@ -326,9 +345,10 @@ class RunConfig:
             raise _SettingError("emulate", f"--emulate is for --robot pi (the Pi's devices "
                                 f"emulated), not --robot {self.robot}: drop --emulate, or "
                                 "give --robot pi")
-        if self.robot_config is not None and self.robot != "pi":
-            raise _SettingError("robot_config", f"--robot-config is for --robot pi, not "
-                                f"--robot {self.robot}: drop it, or give --robot pi")
+        if self.robot_config is not None and self.robot == "kinematic":
+            raise _SettingError("robot_config", "--robot-config is for --robot pi (wiring and "
+                                "calibration) or --robot sim (the robot's parameters), not "
+                                "--robot kinematic: drop it, or give --robot sim or pi")
         return self
 
     def _check_motion(self) -> None:

@@ -82,7 +82,8 @@ def parser() -> argparse.ArgumentParser:
 #: Modules that add subcommands: each has ``add_commands(subparsers) -> {name: handler}``,
 #: where ``handler(args) -> exit code``. They must import nothing heavy at module level.
 COMMAND_MODULES: tuple[str, ...] = ("onearm.cli.hardware", "onearm.cli.sweep", "onearm.cli.animate",
-                                     "onearm.cli.reach", "onearm.cli.serve")
+                                     "onearm.cli.reach", "onearm.cli.serve",
+                                     "onearm.cli.sysid")
 
 
 def _config_from_args(args) -> RunConfig:
@@ -202,6 +203,15 @@ def _print_result(result) -> int:
               f"report: onearm report {result.run_dir}")
         return 0
     gens = f"{result.generations} generation{'s' if result.generations != 1 else ''}"
+    if result.status == "cannot_reach":
+        b = result.best or {}
+        at = "  ".join(f"servo{k + 1} {num(a)} deg" for k, a in enumerate(b.get("angles_deg", [])))
+        print(f"this robot cannot make the requested stroke: after {gens} ({result.trials} "
+              f"strokes) its best measured stroke was dx {num(b.get('dx_cm'))} cm, heading "
+              f"{num(b.get('dheading_deg'))} deg ({at})")
+        print(f"all records kept in {result.run_dir}; ask for less (--distance, --turn) "
+              "or a larger --tolerance")
+        return 3
     print(f"not converged after {gens}: {cols}; error {errs}")
     d = result.run_dir
     if result.reason == "saturated":

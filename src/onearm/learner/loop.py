@@ -28,6 +28,7 @@ from onearm.errors import BadInput
 from onearm.factory import make_angle_map, make_robot, make_task
 from onearm.learner.angles import AngleMap
 from onearm.learner.explore import (
+    Reach,
     TrustRegion,
     _explore,
     fit_outputs,
@@ -53,7 +54,8 @@ class Result:
     """How a run ended."""
 
     status: str
-    """``converged`` or ``not_converged`` (max generations reached)."""
+    """``converged``, ``not_converged`` (max generations reached) or ``cannot_reach``
+    (a physical task's robot cannot make the requested stroke: see ``best``)."""
     generations: int
     trials: int
     error: list[float]
@@ -61,14 +63,20 @@ class Result:
     run_dir: Path
     network: Network | None = field(default=None, repr=False)
     reason: str = ""
-    """Why it ended: ``converged``, ``max_generations`` or ``saturated`` (see
-    ``RunConfig.saturation_patience``)."""
+    """Why it ended: ``converged``, ``max_generations``, ``saturated`` (see
+    ``RunConfig.saturation_patience``) or ``cannot_reach``."""
+    best: dict[str, Any] | None = None
+    """Physical tasks: the best measured stroke of the run (angles_deg, dx_cm, dy_cm,
+    dheading_deg)."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "converged": self.status == "converged",
-                "reason": self.reason, "generations": self.generations, "trials": self.trials,
-                "error": self.error, "angles_deg": self.angles_deg,
-                "network": "network.json", "onearm_version": __version__}
+        d = {"status": self.status, "converged": self.status == "converged",
+             "reason": self.reason, "generations": self.generations, "trials": self.trials,
+             "error": self.error, "angles_deg": self.angles_deg,
+             "network": "network.json", "onearm_version": __version__}
+        if self.best is not None:
+            d["best_stroke"] = _json_best(self.best)
+        return d
 
 
 def columns_for(task: Task) -> list[str]:
@@ -113,12 +121,11 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
         last = info.last
         logger.info("resuming %s after generation %d of at most %d", run_dir, info.completed,
                     config.max_generations)
-        if not extend and last is not None and (last.get("converged")
+        if not extend and last is not None and (last.get("converged") or last.get("cannot_reach")
                                                 or info.completed >= config.max_generations
                                                 or _saturated(config, last["after"])):
             with log:  # killed after its last generation, before the end was written
-                return _finish(log, last, bool(last.get("converged")),
-                               "saturated" if _saturated(config, last["after"]) else None)
+                return _finish(log, last, _status(last), _reason(config, last))
         state, start = info.state, info.completed + 1
     else:
         config.validate()
@@ -158,8 +165,8 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
                                    "generations; start a new run with these settings")
                 info = log.restart(config, info.records[:n])
                 if ended is not None:
-                    return _finish(log, info.last, ended,
-                                   "saturated" if _saturated(config, info.last["after"]) else None)
+                    return _finish(log, info.last, "converged" if ended else _status(info.last),
+                                   "converged" if ended else _reason(config, info.last))
                 state, start = info.state, info.completed + 1
             records = info.records if replays(config) and state is not None else None
             return _loop(config, amap, robot, task, log, state, start, progress, records)
@@ -258,7 +265,7 @@ def _kept(config: RunConfig, task: Task, info) -> tuple[int, bool | None]:
             return k - 1, None
         if verdict:
             return k, True
-        if _saturated(config, rec["after"]):
+        if _saturated(config, rec["after"]) or rec.get("cannot_reach"):
             return k, False
     n = min(len(records), config.max_generations)
     return n, (False if n == config.max_generations else None)
@@ -317,6 +324,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     motion = config.input_mode == "motion"
     if motion:
         task.streak_needed = MOTION_STREAK
+    reach = Reach()
     if state is not None:
         net.set_params(np.asarray(state["params"], dtype=float))
         opt.set_state(state["optimizer"])
@@ -327,6 +335,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         pinned = state.get("pinned", 0)
         if trust is not None:
             trust.set_state(state["trust"])
+        reach.set_state(state.get("reach"))
 
     if replay is not None:
         _replay(robot, replay, trials)
@@ -339,6 +348,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     request(x)
 
     strokes: list[tuple[str, Outcome, np.ndarray]] = []
+    measured: list[dict[str, Any]] = []  # every stroke's command and measured motion
 
     def perform(y: np.ndarray, kind: str) -> Outcome:
         nonlocal trials
@@ -346,6 +356,10 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         command = amap.denormalize(y)
         outcome = robot.perform(command)
         strokes.append((kind, outcome, command))
+        measured.append({"kind": kind, "command_deg": _json_floats(command),
+                         "measured": _json_floats([outcome.dx_cm, outcome.dy_cm,
+                                                   outcome.dheading_deg])})
+        reach.see(task, outcome)
         return outcome
 
     t0 = time.perf_counter()
@@ -365,6 +379,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     for g in range(start, config.max_generations + 1):
         if g > 1:
             strokes.clear()  # generation 1 also records the first exploration strokes
+            measured.clear()
             if config.input_mode != "fixed":  # the flow chart: a new input every generation
                 x = float(rng.uniform(0.0, 1.0))
                 request(x)
@@ -378,6 +393,13 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         if config.saturation_patience:  # consecutive generations with an output pinned
             pinned = pinned + 1 if not converged and np.min(y * (1 - y)) < PINNED_SLOPE else 0
         lr = opt.schedule.lr(g)
+        cannot = False
+        if converged and config.confirm_strokes and getattr(task, "miss", None) is not None \
+                and task.miss(outcome) is not None:
+            # converged in truth: the same stroke again, each repeat within tolerance
+            converged, _ = Reach.confirm(task, y, config.confirm_strokes,
+                                         lambda yp: perform(yp, "confirm"), outcome)
+            task.confirms = sum(m["kind"] == "confirm" for m in measured)
         if not converged and trust is not None and config.explore_strokes and trust.stalled(g):
             # stuck on a local optimum: explore again, start over from a better stroke
             best, best_loss = explore()
@@ -386,6 +408,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                 trust.restart(best_loss, net, g)
             else:
                 trust.last_improvement = g
+                reach.restart_failed()
+                cannot = reach.cannot_reach()
         elif not converged and (trust is None or trust.judge(loss, net, opt, g)):
             grad_y = task.output_gradient(y, outcome, err, lambda yp: perform(yp, "probe"), rng)
             opt.schedule.observe(loss)
@@ -401,24 +425,25 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                "command1_deg": float(command[0]), "command2_deg": float(command[1]),
                "time_s": time.perf_counter() - t0, **task.row(outcome)}
         record = {"generation": g, "network": used, "converged": converged,
+                  "cannot_reach": cannot, "best_stroke": _json_best(reach.best),
                   "error": _json_floats(err), "angles_deg": _json_floats(angles),
                   "strokes": [{"kind": k, "command_deg": [float(a) for a in c],
                                "angles_deg": [float(a) for a in o.angles_deg],
                                "trace": o.trace} for k, o, c in strokes if o.trace is not None],
+                  "measured": list(measured),
                   "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
                             "task": task.get_state(), "trials": trials, "input": x,
-                            "trust": None if trust is None else trust.get_state()}}
+                            "trust": None if trust is None else trust.get_state(),
+                            "reach": reach.get_state()}}
         if config.saturation_patience:
             record["after"]["pinned"] = pinned
         log.append(row, record, full=g == 1 or g % every == 0, keep_state=every > 1)
         if progress is not None:
             progress(g, config.max_generations, err, converged)
-        if converged:
-            return _finish(log, record, True)
-        if _saturated(config, record["after"]):
-            return _finish(log, record, False, "saturated")
-    return _finish(log, record, False)
+        if converged or cannot or _saturated(config, record["after"]):
+            return _finish(log, record, _status(record), _reason(config, record))
+    return _finish(log, record, "not_converged", "max_generations")
 
 
 def _check_reach(config: RunConfig, task: Task, explored: list[Outcome]) -> None:
@@ -442,20 +467,41 @@ def _check_reach(config: RunConfig, task: Task, explored: list[Outcome]) -> None
                           f"range inside it, e.g. {flag} {max(lo, a):.1f}:{min(hi, b):.1f}")
 
 
-def _finish(log: RunLog, record: dict[str, Any], converged: bool,
-            reason: str | None = None) -> Result:
+def _status(record: dict[str, Any]) -> str:
+    """How a run ended at ``record``: converged, cannot_reach or not_converged."""
+    if record.get("converged"):
+        return "converged"
+    return "cannot_reach" if record.get("cannot_reach") else "not_converged"
+
+
+def _reason(config: RunConfig, record: dict[str, Any]) -> str:
+    """Why a run ended at ``record``: converged, cannot_reach, saturated or max_generations."""
+    if record.get("converged"):
+        return "converged"
+    if record.get("cannot_reach"):
+        return "cannot_reach"
+    return "saturated" if _saturated(config, record["after"]) else "max_generations"
+
+
+def _finish(log: RunLog, record: dict[str, Any], status: str, reason: str) -> Result:
     """End the run from its last generation's record: network.json (the network that made
-    that generation, marked converged or not) and result.json. ``reason`` defaults to
-    ``converged`` or ``max_generations``."""
+    that generation, marked converged or not) and result.json."""
     net = Network.from_dict(record["network"])
+    converged = status == "converged"
     log.save_trained(json.dumps({**net.to_dict(), "converged": converged,
                                  "generation": record["generation"]}, indent=1) + "\n")
-    result = Result("converged" if converged else "not_converged", record["generation"],
-                    record["after"]["trials"], record["error"], record["angles_deg"],
-                    log.folder, net,
-                    reason or ("converged" if converged else "max_generations"))
+    result = Result(status, record["generation"], record["after"]["trials"], record["error"],
+                    record["angles_deg"], log.folder, net, reason, record.get("best_stroke"))
     log.write_result(result.to_dict())
     return result
+
+
+def _json_best(best: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The best stroke for JSON: non-finite measurements as null."""
+    if best is None:
+        return None
+    return {k: (_json_floats(v) if isinstance(v, list)
+                else (float(v) if math.isfinite(v) else None)) for k, v in best.items()}
 
 
 def _json_floats(values) -> list[float | None]:

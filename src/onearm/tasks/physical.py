@@ -47,7 +47,7 @@ class _PhysicalTask:
 
     def __init__(self, gradient: str, probe_step: float):
         self.response = ResponseModel(self.fields, gradient, probe_step)
-        self.extra_columns = MEASURED + TRUE + ("probes",)
+        self.extra_columns = MEASURED + TRUE + ("probes", "confirms")
         self._probes = 0
         self.streak_needed = 1  # MOTION_STREAK in the motion input mode
         self.streak = 0
@@ -58,6 +58,7 @@ class _PhysicalTask:
             return ok
         self.streak = self.streak + 1 if ok else 0
         return self.streak >= self.streak_needed
+        self.confirms = 0  # confirmation strokes of this generation (set by the loop)
 
     def output_gradient(self, y, outcome, error, trial, rng) -> np.ndarray:
         counted = [0]
@@ -80,8 +81,24 @@ class _PhysicalTask:
     def row(self, outcome: Outcome) -> dict[str, float]:
         r = {f: float(getattr(outcome, f)) for f in MEASURED + TRUE}
         r["probes"] = self._probes
-        self._probes = 0
+        r["confirms"] = self.confirms
+        self._probes = self.confirms = 0
         return r
+
+    def scaled_error(self, outcome: Outcome) -> np.ndarray | None:
+        """The measured stroke's error per component in units of its tolerance (NaN:
+        unmeasurable); ``None`` when the task has no fixed request to confirm (``crawl``
+        with ``required_dx_cm=None``)."""
+        raise NotImplementedError
+
+    def miss(self, outcome: Outcome) -> float | None:
+        """How far the measured stroke lies outside the tolerance, in tolerances (<= 0:
+        within it on every component; inf: unmeasurable); ``None`` as
+        :meth:`scaled_error`."""
+        s = self.scaled_error(outcome)
+        if s is None:
+            return None
+        return float(np.max(np.abs(s))) - 1.0 if np.all(np.isfinite(s)) else math.inf
 
     def get_state(self) -> dict[str, Any]:
         state = {"response": self.response.get_state()}
@@ -142,6 +159,11 @@ class Crawl(_PhysicalTask):
     def set_request(self, dx_cm: float) -> None:
         """The motion input mode: this generation's required displacement, cm."""
         self.required = float(dx_cm)
+    def scaled_error(self, outcome: Outcome) -> np.ndarray | None:
+        if self.required is None:
+            return None
+        return np.array([(self.required - float(outcome.dx_cm)) / self.tol,
+                         -float(outcome.dheading_deg) / self.htol])
 
     def get_state(self) -> dict[str, Any]:
         return {**super().get_state(), "history": self.history}
@@ -190,6 +212,9 @@ class Turn(_PhysicalTask):
     def set_request(self, turn_deg: float) -> None:
         """The motion input mode: this generation's required heading change, degrees."""
         self.turn = float(turn_deg)
+
+    def scaled_error(self, outcome: Outcome) -> np.ndarray:
+        return np.array([(self.turn - float(outcome.dheading_deg)) / self.tol])
 
     def loss(self, error: np.ndarray) -> float:
         return float(0.5 * error[0] ** 2)

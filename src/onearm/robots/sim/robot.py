@@ -35,11 +35,10 @@ import numpy as np
 from onearm.errors import BadInput
 from onearm.robots import stroke as gaits
 from onearm.robots.base import Outcome
-from onearm.robots.sim.physics import (
-    SimPhysics,
-)
+from onearm.robots.sim.params import SimParams
+from onearm.robots.sim.physics import SimPhysics
 from onearm.sensing.mpu6050_model import MPU6050Model
-from onearm.sensing.mpu6050_spec import MPU6050Config
+from onearm.sensing.mpu6050_spec import G, MPU6050Config
 from onearm.sensing.still import StillRule
 
 TRACE_HZ = 50.0
@@ -56,15 +55,26 @@ class SimRobot:
         trace: include a 50 Hz trace in each Outcome.
         xml_path: MJCF file; default the packaged model.
         estimator: ``method`` of :func:`onearm.sensing.estimate.estimate_stroke`.
+        params: the robot's physical parameters, a variant
+            (:func:`onearm.robots.sim.params.make_params`); default the nominal robot.
+            Its IMU scale factors and biases apply to the true values before the MPU6050
+            model (misalignment is the model's ``imu`` site orientation).
+        timestep_s: override the physics step, seconds (convergence checks).
     """
 
     def __init__(self, seed: int | None = 0, rng: np.random.Generator | None = None,
                  imu: MPU6050Config | None = None, gait: "gaits.Stroke | None" = None,
                  trace: bool = True, xml_path: str | None = None,
-                 estimator: str = "strapdown"):
-        self.physics = SimPhysics(xml_path)
+                 estimator: str = "strapdown", params: SimParams | None = None,
+                 timestep_s: float | None = None):
+        self.physics = SimPhysics(xml_path, params, timestep_s)
+        self.params = self.physics.params
         self.rng = rng if rng is not None else np.random.default_rng(seed)
         self.imu = MPU6050Model(self.rng, imu)
+        p = self.params
+        self._acc_scale, self._gyr_scale = p["imu_accel_scale"], p["imu_gyro_scale"]
+        self._acc_bias = np.asarray(p["imu_accel_bias_mg"]) * 1e-3 * G
+        self._gyr_bias = np.deg2rad(np.asarray(p["imu_gyro_bias_dps"]))
         self.gait = gait or gaits.Stroke()
         self.trace = trace
         self.estimator = estimator
@@ -159,7 +169,9 @@ class _SimBody:
         self.robot, self.ph = robot, robot.physics
         ph = self.ph
         self.home_deg = ph.home_deg
-        self.speed_dps = ph.servo_speed_dps
+        # open-loop phase timing at the datasheet speed, as the Pi does it: a loaded or
+        # under-volted servo is slower than that, and the stroke shows it
+        self.speed_dps = ph.rated_speed_dps
         self.every = max(1, int(round(1.0 / (robot.imu.config.sample_hz * ph.dt))))
         self.sample_hz = 1.0 / (self.every * ph.dt)
         self.tr_every = max(1, int(round(1.0 / (TRACE_HZ * ph.dt))))
@@ -193,8 +205,10 @@ class _SimBody:
     def record(self) -> tuple[np.ndarray, np.ndarray]:
         done = sum(len(x) for x in self.a_meas)
         if len(self.acc) > done:  # measure only the new samples: the noise draws in order
-            am, gm = self.robot.imu.measure(np.reshape(self.acc[done:], (-1, 3)),
-                                            np.reshape(self.gyr[done:], (-1, 3)))
+            r = self.robot  # the variant's IMU scale and bias, then the chip's model
+            am, gm = r.imu.measure(
+                np.reshape(self.acc[done:], (-1, 3)) * r._acc_scale + r._acc_bias,
+                np.reshape(self.gyr[done:], (-1, 3)) * r._gyr_scale + r._gyr_bias)
             self.a_meas.append(am)
             self.g_meas.append(gm)
         if not self.a_meas:
