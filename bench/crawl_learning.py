@@ -204,7 +204,7 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
             return train(cfg, Path(tmp) / "run", parts=(amap, rec, task)).status
         except BudgetExhausted:
             return "budget"
-        except Exception as exc:  # noqa: BLE001 (a benchmark run never stops the rest), e.g. gd diverging: the run ends, its strokes count
+        except Exception as exc:  # noqa: BLE001 (one run never stops the rest): gd diverging
             return type(exc).__name__
 
 

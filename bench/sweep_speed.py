@@ -69,7 +69,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--full", action="store_true")
     a = ap.parse_args()
-    results = {"one at a time (learn.train)": [], "vectorized (batched.run_group)": []}
+    results = {"one at a time (learner.loop.train)": [], "vectorized (batched.run_group)": []}
     runs = {}
     for _ in range(a.repeats):  # interleaved, so both see the same machine load
         for name, fn in zip(results, (one_at_a_time, vectorized)):
@@ -82,7 +82,7 @@ def main() -> None:
             dt, n = full_study()
             results["full study, onearm sweep (200,000 runs)"].append(dt)
             runs["full study, onearm sweep (200,000 runs)"] = n
-    base = statistics.median(results["one at a time (learn.train)"]) / runs["one at a time (learn.train)"]
+    base = statistics.median(results["one at a time (learner.loop.train)"]) / runs["one at a time (learner.loop.train)"]
     print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}; configs: hidden {HIDDEN}, lr {LRS}, "
           f"tolerance {TOLS}, seeds 0-{max(SEEDS)}, target 90/120 deg, gd, constant; "

@@ -26,7 +26,7 @@ ALLOWED = {
     "reach": {"errors", "config", "factory", "learner", "reports", "robots"},
     "env": {"onearm", "errors", "robots", "robots.sim", "sensing"},
     "cli": {"onearm", "errors", "stopping", "config", "factory", "hardware", "learner",
-            "reach", "reports", "robots", "robots.pi", "serve", "studies"},
+            "reach", "reports", "robots", "robots.pi", "robots.sim", "serve", "studies"},
     "__main__": {"cli"},
     "onearm": set(),
 }

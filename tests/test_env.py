@@ -96,9 +96,11 @@ def test_constructor_arguments_reach_the_robot():
 
 
 def test_unmeasurable_stroke_stays_in_the_observation_space():
-    env = make_env(stroke={"max_settle_s": 0.2})  # must end while the robot still rocks
+    # judged right after the arm's return move, while the arm still swings back
+    env = make_env(stroke={"settle_s": 0.0, "settle_end_s": 0.0, "rest_end_s": 0.05,
+                           "max_settle_s": 0.05})
     env.reset(seed=0)
-    obs, r, _, _, info = env.step(np.array([1.0, 1.0], dtype=np.float32))
+    obs, r, _, _, info = env.step(np.array([170 / 180, 60 / 180], dtype=np.float32))
     assert not info["measured"] and np.isnan(info["dx_cm"]) and np.isfinite(info["true_dx_cm"])
     assert env.observation_space.contains(obs) and obs[:3].tolist() == [0.0, 0.0, 0.0]
     assert r == 0.0

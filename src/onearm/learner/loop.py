@@ -183,7 +183,7 @@ class Unreachable(BadInput):
 #: REACH_FACTOR times the best measured motion (plus the tolerance) is refused (learning
 #: has ended at 1.7 times the best of 18 exploration strokes: seed 3 of the crawl tests).
 REACH_FACTOR = 4.0
-#: Exploration strokes needed to refuse a goal in a direction none of them moved.
+#: Exploration strokes needed before a goal is refused (fewer cannot tell what the robot does).
 MIN_SEEN = 8
 
 
@@ -204,7 +204,7 @@ def _check_goal(config: RunConfig, outcomes: list[Outcome]) -> None:
     best = max(seen) if want > 0 else min(seen)
     if best * want > 0 and abs(want) - config.tolerance <= REACH_FACTOR * abs(best):
         return
-    if best * want <= 0 and len(seen) < MIN_SEEN:
+    if len(seen) < MIN_SEEN:
         return  # too few strokes to tell
     way = {"--distance": ("forward", "backward"),
            "--turn": ("counter-clockwise (+)", "clockwise (-)")}[flag][0 if want > 0 else 1]
@@ -212,6 +212,9 @@ def _check_goal(config: RunConfig, outcomes: list[Outcome]) -> None:
     limit = REACH_FACTOR * reached
     if limit > config.tolerance:
         hint = f"give a {flag} between 0 and {math.copysign(limit, want):.1f}"
+    elif reached > 0:
+        hint = (f"that is within the tolerance ({config.tolerance:g} {unit}) of no motion at "
+                f"all: ask for less, or give a larger --tolerance")
     else:
         hint = f"it does not go {way}: give a {flag} of the other sign"
     if flag == "--distance":

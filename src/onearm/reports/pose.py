@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-CONTACT_Z_M = 0.0075  # the sim's tip-contact threshold (robots/sim.py)
+CONTACT_Z_M = 0.0075  # the sim's tip-contact threshold (robots/sim/robot.py)
 
 # Chassis drawing (m, chassis frame: origin at axle height, x forward, z up), from
 # assets/onearm.xml: plate 16 x 10 cm, the Pi on top, rear wheels r 33 mm, caster r 12 mm.

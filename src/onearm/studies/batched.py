@@ -2,7 +2,7 @@
 
 Each run here equals :func:`onearm.learner.loop.train` with ``RunConfig(robot="kinematic",
 task="target", ...)`` and the same seed, bit for bit: same generation count, same final
-angles and errors (``tests/test_batched.py`` checks it against ``learn.train`` for every
+angles and errors (``tests/test_batched.py`` checks it against ``learner.loop.train`` for every
 optimizer and schedule vectorized here). Three facts make that possible and fast:
 
 * **Tolerance does not change a trajectory.** It is only read by the stop test, which is
@@ -26,7 +26,7 @@ Vectorized: optimizers ``gd``, ``momentum``, ``adam``; every schedule (``constan
 per-run 2x2 solve and Jacobian products are not reproduced bit for bit here), every
 other robot or task, and any setting outside :data:`MODELED` away from its default
 (:func:`not_vectorized` names it): :mod:`onearm.studies.run` runs those one at a time
-through ``learn.train`` and marks their rows ``engine = "serial"``.
+through ``learner.loop.train`` and marks their rows ``engine = "serial"``.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ MODELED = ("robot", "task", "optimizer", "schedule", "decay", "hidden", "lr", "s
 
 
 def not_vectorized(config: RunConfig) -> str | None:
-    """Why :func:`run_group` cannot reproduce ``learn.train`` for ``config`` (the first
+    """Why :func:`run_group` cannot reproduce ``learner.loop.train`` for ``config`` (the first
     setting it does not model, with its value), or None when it can."""
     for name, ok, allowed in (("robot", config.robot == "kinematic", "kinematic"),
                               ("task", config.task == "target", "target"),
@@ -78,7 +78,7 @@ def not_vectorized(config: RunConfig) -> str | None:
 
 
 def vectorizable(config: RunConfig) -> bool:
-    """True when :func:`run_group` reproduces ``learn.train`` for ``config``."""
+    """True when :func:`run_group` reproduces ``learner.loop.train`` for ``config``."""
     return not_vectorized(config) is None
 
 
@@ -125,7 +125,7 @@ def initial(hidden: int, seed: int, input_value: float | None = None, with_rng: 
 
 class _Inputs:
     """``input_mode = "random"``: each run's input of every generation, the draws
-    ``learn.train`` makes from the run's generator (one uniform in [0, 1) at the start of
+    ``learner.loop.train`` makes from the run's generator (one uniform in [0, 1) at the start of
     each generation after the first). Runs of one seed share one stream; drawn in blocks
     (``uniform(size=n)`` gives the same doubles as n scalar draws)."""
 
@@ -188,7 +188,7 @@ def run_group(hidden: int, seeds, lrs, tolerances, *, target=(90.0, 120.0),
 
     ``seeds`` and ``lrs`` are (R,); ``tolerances`` is (T,) shared by all runs or (R, T),
     in degrees; ``target`` is (2,) or (R, 2) degrees. Returns one result per (run,
-    tolerance), each equal to ``learn.train`` of that config. ``input_mode`` ``random``
+    tolerance), each equal to ``learner.loop.train`` of that config. ``input_mode`` ``random``
     draws a new input every generation, as the learner does.
     """
     t_start = time.perf_counter()

@@ -13,10 +13,10 @@ same output it does only the rest. A different grid into the same folder is refu
 :func:`read_results` merges the parts of a finished or unfinished sweep.
 
 Runs of the kinematic robot on the target-angles task are trained many at a time by
-:mod:`onearm.studies.batched` (bit-identical to ``learn.train``) when every setting it
+:mod:`onearm.studies.batched` (bit-identical to ``learner.loop.train``) when every setting it
 does not model is at its default; every other run (other robots or tasks, the ``lm``
 optimizer, exploration strokes, the trust region, ..., or ``--engine serial``) goes
-through ``learn.train`` itself in a temporary run directory, and its row's ``engine`` is
+through ``learner.loop.train`` itself in a temporary run directory, and its row's ``engine`` is
 ``serial``. Chunks run in parallel processes, or as Ray tasks with
 ``--ray ADDRESS``.
 
@@ -171,7 +171,7 @@ def _serial_rows(grid: Grid, chunk: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def serial_run(config, run_dir: Path) -> dict[str, Any]:
-    """One run through ``learn.train`` (any robot and task); its row of the table, with
+    """One run through ``learner.loop.train`` (any robot and task); its row of the table, with
     the overshoot statistics read back from the run's generations.csv."""
 
     t0 = time.perf_counter()

@@ -44,7 +44,7 @@ COLUMNS: list[tuple[str, str]] = [
 sign (the servo overshot the target), ``overshoot`` is the largest |error| on the far side
 of the target, ``rises`` counts generations at which the largest |error| grew. Batched
 runs' ``time_s`` is their chunk's wall time shared equally among its runs. ``engine`` is
-``batched`` or ``serial`` (one at a time through ``learn.train``: a setting the batched
+``batched`` or ``serial`` (one at a time through ``learner.loop.train``: a setting the batched
 engine does not model, see ``batched.not_vectorized``); ``input_mode`` is the run's
 reading of the input and ``input`` its first generation's input value."""
 

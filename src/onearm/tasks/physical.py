@@ -51,6 +51,7 @@ class _PhysicalTask:
         self._probes = 0
         self.streak_needed = 1  # MOTION_STREAK in the motion input mode
         self.streak = 0
+        self.confirms = 0  # confirmation strokes of this generation (set by the loop)
 
     def _converged_streak(self, ok: bool) -> bool:
         """One generation's verdict; with ``streak_needed`` > 1, that many in a row."""
@@ -58,7 +59,6 @@ class _PhysicalTask:
             return ok
         self.streak = self.streak + 1 if ok else 0
         return self.streak >= self.streak_needed
-        self.confirms = 0  # confirmation strokes of this generation (set by the loop)
 
     def output_gradient(self, y, outcome, error, trial, rng) -> np.ndarray:
         counted = [0]
@@ -159,6 +159,7 @@ class Crawl(_PhysicalTask):
     def set_request(self, dx_cm: float) -> None:
         """The motion input mode: this generation's required displacement, cm."""
         self.required = float(dx_cm)
+
     def scaled_error(self, outcome: Outcome) -> np.ndarray | None:
         if self.required is None:
             return None

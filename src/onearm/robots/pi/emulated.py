@@ -98,7 +98,7 @@ def emulated_pi_robot(seed: int = 0, config=None, *, pwm_root=None, xml_path=Non
             ServoConfig(channel=i, pulse_us_at_0=EMULATED_PULSE_US[0],
                         pulse_us_at_180=EMULATED_PULSE_US[1], min_deg=float(lo[i]),
                         max_deg=float(hi[i]), rest_deg=float(physics.home_deg[i]),
-                        max_speed_dps=physics.servo_speed_dps)
+                        max_speed_dps=physics.rated_speed_dps)  # timed as the Pi does: datasheet speed
             for i in range(len(SERVOS))))
     cfgs = rc.servos
     # the lever arm the estimator corrects for: the config's, else the model's imu site
