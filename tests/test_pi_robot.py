@@ -192,11 +192,9 @@ def test_emulated_stroke_matches_the_simulator():
     sim = SimRobot(seed=0, trace=False)
     for cmd in ([60, 120], [30, 150], [150, 165]):
         a, b = robot.perform(cmd), sim.perform(cmd)
-        # same stroke, same physics, through pulses and bytes; the Pi ramps its commands
-        # at the servo's rated speed in 20 ms frames where the simulator steps them, and
-        # the SG90 model's loaded motor follows the two a little differently (6 % on
-        # 150/165)
-        assert a.true_dx_cm == pytest.approx(b.true_dx_cm, abs=0.4)
+        # same stroke, same physics: the same true motion through pulses and bytes (both
+        # ramp the commands at the rated speed, one 20 ms PWM frame at a time)
+        assert a.true_dx_cm == pytest.approx(b.true_dx_cm, abs=0.05)
         assert a.true_dheading_deg == pytest.approx(b.true_dheading_deg, abs=0.1)
         # the IMU estimate through the DLPF and the FIFO, as close as the simulator's
         # (< 0.3 cm on the best stroke, 150/165, there too)

@@ -127,19 +127,13 @@ def test_simulator_and_emulated_pi_run_the_same_stroke(monkeypatch):
             assert [e[0] for e in phases(ls)] == stroke_phases == [e[0] for e in phases(lp)]
             for es, ep in zip(phases(ls), phases(lp)):  # same targets, same durations
                 assert es[1] == pytest.approx(ep[1]) and es[2] == pytest.approx(ep[2])
-            if cmd != [170.0, 180.0]:  # the same stillness decisions, check by check
-                assert checks(ls) == checks(lp) == [True]
-            else:  # rolls back after the stroke: held until still on both, 0.26 s more;
-                # the Pi's samples are the DLPF's (about 5 ms later, smoother): its end
-                # may be decided one 20 ms check apart
-                assert not any(checks(ls)[:-1]) and not any(checks(lp)[:-1])
-                assert checks(ls)[-1] and checks(lp)[-1]
-                assert len(checks(ls)) > 10 and abs(len(checks(ls)) - len(checks(lp))) <= 1
-            # the same stroke, but not the same command profile: the Pi ramps its
-            # commands at the rated speed in 20 ms frames, the simulator steps them, and
-            # the SG90 model's loaded motor follows the two differently (up to 0.9 cm of
-            # 5 cm on these strokes; see docs/simulator.md, a known difference)
-            assert b.true_dx_cm == pytest.approx(a.true_dx_cm, abs=1.0)
+            # the same stillness decisions, check by check: not still until the last; the
+            # Pi's samples are the DLPF's (about 5 ms later, smoother), so a stroke that
+            # rocks after the arm is home may be judged still one 20 ms check apart
+            for c in (checks(ls), checks(lp)):
+                assert c[-1] and not any(c[:-1])
+            assert abs(len(checks(ls)) - len(checks(lp))) <= 1
+            assert b.true_dx_cm == pytest.approx(a.true_dx_cm, abs=0.25)  # the same stroke
             # angles at the end of sweep: the Pi knows its commands; the sim reads its
             # joints (which gravity and a planted tip hold off the command)
             assert b.angles_deg.tolist() == cmd and np.all(np.isfinite(a.angles_deg))

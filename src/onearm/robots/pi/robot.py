@@ -43,7 +43,7 @@ __all__ = ["PiRobot", "Terminated"]
 
 log = logging.getLogger(__name__)
 
-STEP_S = 0.02  #: one PWM frame: servo commands and FIFO drains happen this often, s
+STEP_S = gaits.FRAME_S  #: one PWM frame: servo commands and FIFO drains happen this often, s
 
 
 class PiRobot:

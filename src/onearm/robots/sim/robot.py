@@ -186,6 +186,7 @@ class _SimBody:
 
     def begin(self) -> None:
         self.ph.set_targets_deg(self.ph.home_deg)
+        self.command = np.asarray(self.ph.home_deg, dtype=float)
         self.t0 = float(self.ph.data.time)
 
     def _rec(self, k) -> None:
@@ -198,9 +199,20 @@ class _SimBody:
             self.robot._trace_row(self.tr, self.t0, self.phase)
 
     def hold_pose(self, phase: str, target_deg, duration_s: float) -> None:
+        """Ramp the servo commands to ``target_deg`` at the rated speed, one PWM frame
+        (``FRAME_S``) at a time, as the Pi's servos are commanded, then hold until
+        ``duration_s`` has passed."""
         self.phase = phase
-        self.ph.set_targets_deg(target_deg)
-        self.ph.advance(duration_s, self._rec)
+        target = np.asarray(target_deg, dtype=float)
+        start = self.command
+        step = self.speed_dps * gaits.FRAME_S
+        n = max(1, math.ceil(float(np.max(np.abs(target - start))) / step - 1e-9))
+        for k in range(1, n + 1):
+            self.ph.set_targets_deg(start + np.clip(target - start, -step * k, step * k))
+            self.ph.advance(gaits.FRAME_S, self._rec)
+        self.command = target
+        if duration_s - n * gaits.FRAME_S > 1e-9:
+            self.ph.advance(duration_s - n * gaits.FRAME_S, self._rec)
 
     def record(self) -> tuple[np.ndarray, np.ndarray]:
         done = sum(len(x) for x in self.a_meas)
