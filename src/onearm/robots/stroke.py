@@ -42,11 +42,12 @@ from onearm.errors import BadInput, HardwareError
 from onearm.robots.pose import relative
 from onearm.robots.base import NAN, Outcome
 
+from onearm.sensing.estimate import Estimate, estimate_stroke
+from onearm.sensing.still import StillRule
+
 #: One servo PWM frame, s: the Pi writes its servos' commands (ramped at the rated speed)
 #: this often, and the simulator ramps its commands the same way.
 FRAME_S = 0.02
-from onearm.sensing.estimate import Estimate, estimate_stroke
-from onearm.sensing.still import StillRule
 
 
 @dataclass(frozen=True)
