@@ -80,12 +80,14 @@ def test_real_pi_without_i2c_is_a_one_line_hardware_error(tmp_path, capsys):
 
 @sim
 def test_a_turn_the_robot_cannot_make_is_told_so(tmp_path, capsys):
-    # the nominal robot turns by at most ~0.2 deg a stroke: its exploration strokes show
-    # that -4 deg is out of its reach, before any generation
+    # the nominal robot turns by at most ~0.2 deg a stroke: -4 deg is out of its reach
     code, out, err = run(capsys, "train", "--task", "turn", "--quiet", "--out", str(tmp_path / "t"))
-    assert code == 2 and err.count("\n") == 1 and "beyond this robot" in err
-    assert "exploration strokes turned at most" in err
-    assert not (tmp_path / "t").exists()  # nothing kept
+    assert code == 3 and "cannot make the requested stroke" in out and "best measured" in out
+    result = __import__("json").loads((tmp_path / "t" / "result.json").read_text())
+    assert result["status"] == "cannot_reach" and result["generations"] < 200
+    assert abs(result["best_stroke"]["dheading_deg"]) < 1.0
+    last = __import__("json").loads((tmp_path / "t" / "network.json").read_text())
+    assert last["converged"] is False  # the last network, marked as not trained
 
 
 def test_turn_on_a_robot_that_can_turn_converges(tmp_path, capsys):

@@ -400,7 +400,7 @@ def test_records_of_a_large_network_are_bounded_and_resume_exactly(tmp_path, cap
 # -- goals beyond the robot ------------------------------------------------------------------
 @pytest.mark.parametrize("goal, fragment", [(["--task", "crawl", "--distance", "100"], "--distance 100"),
                                             (["--task", "turn", "--turn", "500"], "--turn 500"),
-                                            (["--task", "turn", "--turn", "30"], "--turn 30")])
+                                            (["--task", "turn", "--turn", "60"], "--turn 60")])
 def test_a_goal_beyond_what_exploration_measured_is_refused(tmp_path, capsys, monkeypatch, goal,
                                                             fragment):
     pytest.importorskip("mujoco")

@@ -180,9 +180,15 @@ class Unreachable(BadInput):
 
 
 #: How much better than its best exploration stroke a run may hope to end: a goal beyond
-#: REACH_FACTOR times the best measured motion (plus the tolerance) is refused (learning
-#: has ended at 1.7 times the best of 18 exploration strokes: seed 3 of the crawl tests).
+#: REACH_FACTOR times the best measured motion (plus the tolerance) and beyond PLAUSIBLE is
+#: refused (learning has ended at 1.7 times the best of 18 exploration strokes).
 REACH_FACTOR = 4.0
+#: Per stroke, more than any robot of this kind makes (the nominal SG90 robot's best stroke
+#: crawls 10.3 cm and turns 0.2 deg; a robot with servos twice as strong turns 3 deg). On
+#: the SG90 model the strokes that crawl far sit in one corner of the servo box, so 18
+#: exploration strokes may see 0.1 cm on a robot that can make 10 cm: below these bounds
+#: the goal is the learner's to try (a run that cannot make it ends ``cannot_reach``).
+PLAUSIBLE = {"--distance": 20.0, "--turn": 45.0}
 #: Exploration strokes needed before a goal is refused (fewer cannot tell what the robot does).
 MIN_SEEN = 8
 
@@ -202,21 +208,13 @@ def _check_goal(config: RunConfig, outcomes: list[Outcome]) -> None:
     if not seen or abs(want) <= config.tolerance:
         return
     best = max(seen) if want > 0 else min(seen)
-    if best * want > 0 and abs(want) - config.tolerance <= REACH_FACTOR * abs(best):
-        return
-    if len(seen) < MIN_SEEN:
-        return  # too few strokes to tell
+    reached = max(0.0, best * math.copysign(1.0, want))  # how far it went the wanted way
+    limit = max(REACH_FACTOR * reached, PLAUSIBLE[flag])
+    if abs(want) - config.tolerance <= limit or len(seen) < MIN_SEEN:
+        return  # within reach, or too few strokes to tell
     way = {"--distance": ("forward", "backward"),
            "--turn": ("counter-clockwise (+)", "clockwise (-)")}[flag][0 if want > 0 else 1]
-    reached = max(0.0, best * math.copysign(1.0, want))  # how far it went the wanted way
-    limit = REACH_FACTOR * reached
-    if limit > config.tolerance:
-        hint = f"give a {flag} between 0 and {math.copysign(limit, want):.1f}"
-    elif reached > 0:
-        hint = (f"that is within the tolerance ({config.tolerance:g} {unit}) of no motion at "
-                f"all: ask for less, or give a larger --tolerance")
-    else:
-        hint = f"it does not go {way}: give a {flag} of the other sign"
+    hint = f"give a {flag} between 0 and {math.copysign(limit, want):.1f}"
     if flag == "--distance":
         hint += ", or --distance max for the most it can do"
     raise Unreachable(f"{flag} {want:g} {unit} per stroke is beyond this robot: its "
