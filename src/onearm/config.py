@@ -62,7 +62,7 @@ _PHYSICAL = {"robot": "sim", "hidden": 20, "lr": 0.03, "optimizer": "gd", "toler
              "trust_region": True}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "target": {},
-    "crawl": dict(_PHYSICAL),
+    "crawl": dict(_PHYSICAL, line_search=True),
     "turn": dict(_PHYSICAL),
 }
 
@@ -255,6 +255,16 @@ class RunConfig:
     """Go back to the network of the best stroke after a much worse one, halving the step
     (see ``onearm.learner.explore.TrustRegion``); on by default for physical tasks."""
 
+    line_search: bool = _field(False, flag="--line-search", parse=bool, example=True)
+    """Crawl with ``--distance max``: keep the best measured stroke as the network's
+    target and step from it along the estimated gradient, the step following measured
+    success (see ``onearm.learner.explore.LineSearch``; replaces the optimizer step and
+    the trust region there); on by default for crawl, ignored by other tasks."""
+
+    line_step: float = _field(0.1, flag="--line-step", parse=parse_number, example=0.1)
+    """``--line-search``: the first step, network output units (fractions of each servo's
+    range; 0.1 = 18 degrees on 0..180); it then grows on success and shrinks on failure."""
+
     trust_margin: float = _field(0.5, flag="--trust-margin", parse=parse_number, example=0.5)
     """How much worse than the best (loss units: about cm for ``crawl``) a stroke must be
     for the trust region to go back."""
@@ -300,6 +310,9 @@ class RunConfig:
         c.whole("explore_strokes", self.explore_strokes, 0)
         c.whole("patience", self.patience, 1)
         c.positive("trust_margin", self.trust_margin)
+        c.boolean("line_search", self.line_search)
+        c.positive("line_step", self.line_step)
+        c.fraction("line_step", self.line_step, "(0, 0.5)", lambda v: v < 0.5)
         c.boolean("trust_region", self.trust_region)
         c.boolean("emulate", self.emulate)
         c.choice("gradient", self.gradient)

@@ -107,3 +107,75 @@ def fit_outputs(net: Network, x: float, y_target: np.ndarray, tol: float = 1e-4,
             return
         lm.step(net, x, dy, step)
 
+
+
+class LineSearch:
+    """``--distance max``: the best measured stroke is the incumbent and the network's
+    target; each generation steps from it along the estimated gradient with a step that
+    follows measured success.
+
+    Each generation's stroke is the network's output, which is fitted to the incumbent,
+    so it measures the incumbent once more (its loss is the mean of its measurements, so
+    one lucky stroke does not hold the search). Then up to ``max_probes`` strokes go along
+    the descent direction ``-dL/dy`` (the response model's gradient): the first ``step``
+    away (network output units, fractions of each servo's range), each further one after
+    a success one step further. A stroke better than the incumbent's mean becomes the
+    incumbent, the network is fitted to it by backpropagation (:func:`fit_outputs`) and
+    the step grows x ``GROW``; the first failure shrinks the step x ``SHRINK`` and ends the
+    generation (``1.5`` and ``1.5 ** -0.5``: a 1/5-like success rule, the step stays where
+    about one stroke in four improves). The step stays within [``MIN_STEP``, ``MAX_STEP``]."""
+
+    def __init__(self, step: float, max_probes: int = 5, spread: float = 1.0):
+        self.step, self.max_probes, self.spread = float(step), int(max_probes), float(spread)
+        self.best_loss = math.inf  # mean of the incumbent's measurements, loss units
+        self.best_y: list[float] | None = None
+        self.n = 0  # measurements in that mean
+
+    def start(self, y: np.ndarray, loss: float, n: int) -> None:
+        """The incumbent after exploration: its outputs and mean loss of ``n`` strokes."""
+        self.best_y, self.best_loss, self.n = [float(v) for v in y], float(loss), int(n)
+
+    def generation(self, y: np.ndarray, loss: float, grad_y: np.ndarray, net: Network,
+                   x: float, stroke, rng: np.random.Generator) -> None:
+        """After the generation's stroke ``y`` (loss ``loss``) and its gradient ``grad_y``:
+        the probes. ``stroke(y) -> loss`` makes one counted probe stroke."""
+        y = np.asarray(y, dtype=float)
+        if self.best_y is None or np.max(np.abs(y - self.best_y)) > 1e-3:
+            self.best_y, self.best_loss, self.n = y.tolist(), math.inf, 0  # a new incumbent
+        if math.isfinite(loss):
+            total = (0.0 if self.n == 0 else self.best_loss * self.n) + loss
+            self.n += 1
+            self.best_loss = total / self.n
+        norm = float(np.linalg.norm(grad_y))
+        if not (math.isfinite(norm) and norm > 0):
+            return
+        g = -np.asarray(grad_y, dtype=float) / norm
+        here, d = y, None
+        for _ in range(self.max_probes):
+            if d is None:  # a new direction: the gradient's, perturbed
+                d = g + rng.standard_normal(len(g)) * self.spread
+                d /= np.linalg.norm(d)
+            cand = np.clip(here + self.step * d, LINE_MARGIN, 1 - LINE_MARGIN)
+            lc = stroke(cand)
+            if math.isfinite(lc) and lc < self.best_loss:
+                self.best_y, self.best_loss, self.n = cand.tolist(), float(lc), 1
+                self.step = min(MAX_STEP, self.step * GROW)
+                here = cand  # on along the same line
+            else:
+                self.step = max(MIN_STEP, self.step * SHRINK)
+                d = None
+        if np.max(np.abs(here - y)) > 0:
+            fit_outputs(net, x, here)
+
+    def get_state(self) -> dict[str, Any]:
+        return {"step": self.step, "n": self.n, "best_y": self.best_y,
+                "best_loss": self.best_loss if math.isfinite(self.best_loss) else None}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.step, self.n, self.best_y = float(state["step"]), int(state["n"]), state["best_y"]
+        self.best_loss = math.inf if state["best_loss"] is None else float(state["best_loss"])
+
+
+GROW, SHRINK = 1.5, 1.5 ** -0.5
+MIN_STEP, MAX_STEP = 0.005, 0.3
+LINE_MARGIN = 0.02  # keep line-search strokes off the sigmoids' flat ends

@@ -28,6 +28,7 @@ from onearm.errors import BadInput
 from onearm.factory import make_angle_map, make_robot, make_task
 from onearm.learner.angles import AngleMap
 from onearm.learner.explore import (
+    LineSearch,
     TrustRegion,
     _explore,
     fit_outputs,
@@ -311,7 +312,9 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     opt = make_optimizer(config.optimizer, config.lr, config.schedule, config.decay,
                          config.step_every, momentum=config.momentum,
                          max_step=config.max_step)
-    trust = TrustRegion(config.trust_margin) if config.trust_region else None
+    line = (LineSearch(config.line_step) if config.line_search and config.task == "crawl"
+            and config.required_dx_cm is None else None)
+    trust = TrustRegion(config.trust_margin) if config.trust_region and line is None else None
     trials, pinned = 0, 0
     every = snapshot_every(net.n_params)
     motion = config.input_mode == "motion"
@@ -327,6 +330,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         pinned = state.get("pinned", 0)
         if trust is not None:
             trust.set_state(state["trust"])
+        if line is not None:
+            line.set_state(state["line"])
 
     if replay is not None:
         _replay(robot, replay, trials)
@@ -354,7 +359,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
     if start == 1 and config.explore_strokes and not config.init_network:
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
-        best, _ = explore()
+        best, best_loss = explore()
         explored = [o for kind, o, _ in strokes if kind == "explore"]
         if motion:
             _check_reach(config, task, explored)
@@ -362,6 +367,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
             _check_goal(config, explored)
         if best is not None:
             fit_outputs(net, x, best)
+            if line is not None:
+                line.start(best, best_loss, 2)
     for g in range(start, config.max_generations + 1):
         if g > 1:
             strokes.clear()  # generation 1 also records the first exploration strokes
@@ -386,6 +393,15 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                 trust.restart(best_loss, net, g)
             else:
                 trust.last_improvement = g
+        elif not converged and line is not None:
+            grad_y = task.output_gradient(y, outcome, err, lambda yp: perform(yp, "probe"), rng)
+
+            def probe(yp: np.ndarray) -> float:
+                o = perform(yp, "probe")
+                task.observe(yp, o)
+                return task.stroke_loss(o)
+
+            line.generation(y, loss, grad_y, net, x, probe, rng)
         elif not converged and (trust is None or trust.judge(loss, net, opt, g)):
             grad_y = task.output_gradient(y, outcome, err, lambda yp: perform(yp, "probe"), rng)
             opt.schedule.observe(loss)
@@ -409,6 +425,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
                             "task": task.get_state(), "trials": trials, "input": x,
                             "trust": None if trust is None else trust.get_state()}}
+        if line is not None:
+            record["after"]["line"] = line.get_state()
         if config.saturation_patience:
             record["after"]["pinned"] = pinned
         log.append(row, record, full=g == 1 or g % every == 0, keep_state=every > 1)

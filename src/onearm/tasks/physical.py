@@ -102,7 +102,8 @@ class Crawl(_PhysicalTask):
     Loss = 1/2 (e_dx / 1 cm)^2 + 1/2 (e_heading / heading_tolerance)^2.
 
     With ``required_dx_cm=None`` the robot crawls as far per stroke as it can: the loss is
-    -dx / 1 cm + the heading term, and the run has converged when, with the heading in
+    -dx / 1 cm + 1 per degree of heading change beyond ``heading_tolerance_deg`` (none
+    within it), and the run has converged when, with the heading in
     tolerance, the best measured stroke has not improved by more than ``tolerance_cm``
     over the last ``patience`` generations.
     """
@@ -152,13 +153,33 @@ class Crawl(_PhysicalTask):
 
     def loss(self, error: np.ndarray) -> float:
         """Of the stroke whose :meth:`error` was computed last."""
-        dx_term = -self._last_dx if self.required is None else 0.5 * error[0] ** 2
-        return float(dx_term + 0.5 * (error[1] / self.htol) ** 2)
+        if self.required is None:
+            return _max_loss(self._last_dx, -float(error[1]), self.htol)
+        return float(0.5 * error[0] ** 2 + 0.5 * (error[1] / self.htol) ** 2)
+
+    def stroke_loss(self, outcome: Outcome) -> float:
+        """The loss of any stroke (a probe's, say) from its measured motion, leaving the
+        generation's error alone; NaN when the stroke could not be measured."""
+        dx, dh = float(outcome.dx_cm), float(outcome.dheading_deg)
+        if self.required is None:
+            return _max_loss(dx, dh, self.htol)
+        return float(0.5 * (self.required - dx) ** 2 + 0.5 * (dh / self.htol) ** 2)
 
     def loss_gradient(self, o: np.ndarray) -> np.ndarray:
         dx, dh = o
-        g_dx = -1.0 if self.required is None else -(self.required - dx)
-        return np.array([g_dx, dh / self.htol ** 2])
+        if self.required is None:
+            return np.array([-1.0, HEADING_COST * np.sign(dh) * (abs(dh) > self.htol)])
+        return np.array([-(self.required - dx), dh / self.htol ** 2])
+
+
+#: ``--distance max``: loss per degree of heading change beyond the tolerance, cm/degree.
+HEADING_COST = 1.0
+
+
+def _max_loss(dx: float, dh: float, htol: float) -> float:
+    """``--distance max``: -dx / 1 cm + HEADING_COST per degree of |heading change| beyond
+    the tolerance (none within it: a stroke in tolerance is judged by its distance only)."""
+    return float(-dx + HEADING_COST * max(0.0, abs(dh) - htol))
 
 
 class Turn(_PhysicalTask):
