@@ -56,16 +56,16 @@ sys.path.insert(0, str(ROOT / "src"))
 
 ROBOT_STREAM = 1  # onearm.factory.ROBOT_STREAM
 WARMUP_STREAM = 77
-PAPER = {"optimizer": "gd", "explore_strokes": 0, "trust_region": False}
+PAPER = {"optimizer": "gd", "explore_strokes": 0, "trust_region": False, "line_search": False}
 
 #: label -> (kind, fixed settings, candidate settings for tuning; [] = not tuned)
 LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     "onearm, defaults": ("onearm", {}, []),
-    "onearm, tuned": ("onearm", {}, [{}, {"lr": 0.1}, {"lr": 0.01},
+    "onearm, tuned": ("onearm", {}, [{}, {"line_step": 0.2}, {"line_step": 0.05},
                                      {"explore_strokes": 8}]),
     "onearm from the user's start, no exploration (tuned)": (
         "onearm", {"explore_strokes": 0, "from_user_start": True},
-        [{}, {"lr": 0.1}, {"lr": 0.01}, {"trust_region": False}]),
+        [{}, {"line_step": 0.05}, {"line_step": 0.2}, {"line_step": 0.3}]),
     "paper: H20 plain gd, no exploration (tuned lr)": (
         "onearm", PAPER, [{"lr": 0.03}, {"lr": 0.1}, {"lr": 0.3}, {"lr": 1.0}]),
     "Bayesian optimization, optuna TPE (tuned)": (

@@ -125,7 +125,7 @@ class LineSearch:
     generation (``1.5`` and ``1.5 ** -0.5``: a 1/5-like success rule, the step stays where
     about one stroke in four improves). The step stays within [``MIN_STEP``, ``MAX_STEP``]."""
 
-    def __init__(self, step: float, max_probes: int = 5, spread: float = 1.0):
+    def __init__(self, step: float, max_probes: int = 2, spread: float = 1.0):
         self.step, self.max_probes, self.spread = float(step), int(max_probes), float(spread)
         self.best_loss = math.inf  # mean of the incumbent's measurements, loss units
         self.best_y: list[float] | None = None
@@ -147,9 +147,8 @@ class LineSearch:
             self.n += 1
             self.best_loss = total / self.n
         norm = float(np.linalg.norm(grad_y))
-        if not (math.isfinite(norm) and norm > 0):
-            return
-        g = -np.asarray(grad_y, dtype=float) / norm
+        ok = math.isfinite(norm) and norm > 0  # else: no gradient yet, a random direction
+        g = -np.asarray(grad_y, dtype=float) / norm if ok else np.zeros(len(y))
         here, d = y, None
         for _ in range(self.max_probes):
             if d is None:  # a new direction: the gradient's, perturbed

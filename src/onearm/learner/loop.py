@@ -394,7 +394,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
             else:
                 trust.last_improvement = g
         elif not converged and line is not None:
-            grad_y = task.output_gradient(y, outcome, err, lambda yp: perform(yp, "probe"), rng)
+            grad_y = task.model_gradient(y, outcome)
 
             def probe(yp: np.ndarray) -> float:
                 o = perform(yp, "probe")

@@ -74,6 +74,15 @@ class _PhysicalTask:
         self._probes = counted[0]
         return jac.T @ self.loss_gradient(o)
 
+    def model_gradient(self, y, outcome: Outcome) -> np.ndarray:
+        """dL/dy at ``y`` from the response model's fit over the strokes made (this one
+        added), with no probe stroke; zeros when the fit cannot tell (see
+        :meth:`ResponseModel.fitted`)."""
+        self.observe(y, outcome)
+        o = self.response.motion(outcome)
+        jac = self.response.fitted(y) if np.all(np.isfinite(o)) else None
+        return np.zeros(len(y)) if jac is None else jac.T @ self.loss_gradient(o)
+
     def observe(self, y, outcome: Outcome) -> None:
         self.response.add(np.asarray(y, dtype=float), outcome)
 

@@ -104,6 +104,18 @@ class ResponseModel:
         Y, O, w = self._local(y, self.h * self.scale)
         return _weighted_linear_fit(Y - y, O, w)
 
+    def fitted(self, y: np.ndarray) -> np.ndarray | None:
+        """J at ``y`` from the strokes already made, with no probe: None when they do not
+        span every direction around ``y`` or their motion changes by less than ``noise``
+        within the probe radius."""
+        y = np.asarray(y, dtype=float)
+        h = self.h * self.scale
+        Y, O, w = self._local(y, h)
+        if len(Y) <= len(y) or _spread(Y, w)[0][-1] < 0.3 * h:
+            return None
+        jac = _weighted_linear_fit(Y - y, O, w)
+        return jac if np.max(np.linalg.norm(jac, axis=1)) * h >= self.noise else None
+
     def _local(self, y: np.ndarray, h: float):
         Y = np.asarray(self.ys, dtype=float).reshape(-1, len(y))
         O = np.asarray(self.os, dtype=float).reshape(len(Y), -1)
