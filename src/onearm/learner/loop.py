@@ -453,7 +453,6 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                             "task": task.get_state(), "trials": trials, "input": x,
                             "trust": None if trust is None else trust.get_state(),
                             "reach": reach.get_state()}}
-                            "trust": None if trust is None else trust.get_state()}}
         if line is not None:
             record["after"]["line"] = line.get_state()
         if config.saturation_patience:
