@@ -386,28 +386,6 @@ class RunConfig:
                            f"LOW < HIGH, e.g. {flag} 1:4")
         self.motion_range = [float(r[0]), float(r[1])]
 
-    def _check_motion(self) -> None:
-        flag = "--turn" if self.task == "turn" else "--distance"
-        if self.input_mode != "motion":
-            if self.motion_range is not None:
-                raise BadInput(f"motion_range {self.motion_range!r} needs input_mode 'motion': "
-                               f"give the range as {flag} LOW:HIGH")
-            return
-        if self.task not in ("crawl", "turn"):
-            raise BadInput(f"input_mode 'motion' needs task crawl or turn, not {self.task!r}: "
-                           "give --task crawl --distance 1:4")
-        r = self.motion_range
-        if (not isinstance(r, (list, tuple)) or len(r) != 2 or any(
-                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
-                for v in r)):
-            raise BadInput(f"motion range {r!r} is invalid: give two finite numbers, e.g. "
-                           f"{flag} 1:4")
-        if r[0] >= r[1]:
-            raise BadInput(f"motion range {r[0]:g}:{r[1]:g} is "
-                           f"{'empty' if r[0] == r[1] else 'reversed'}: give LOW:HIGH with "
-                           f"LOW < HIGH, e.g. {flag} 1:4")
-        self.motion_range = [float(r[0]), float(r[1])]
-
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 

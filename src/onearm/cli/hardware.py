@@ -18,7 +18,6 @@ from onearm.hardware.check import check_hardware
 from onearm.robots.pi.config import load_robot_config
 from onearm.robots.pi.robot import PiRobot
 
-
 #: The board's name on a Raspberry Pi ("Raspberry Pi 3 Model B Rev 1.2").
 MODEL_FILE = "/proc/device-tree/model"
 

@@ -19,7 +19,6 @@ from onearm.studies.report import study_report
 from onearm.studies.run import DEFAULT_BATCH_TRAJECTORIES, DEFAULT_SERIAL_RUNS, sweep
 from onearm.studies.store import RESULTS
 
-
 #: The settings ``sweep`` has flags for: the grid's axes and every fixed setting but the
 #: start network (each run of a sweep starts from its seed's random weights).
 SWEEP_SETTINGS = tuple(f.name for f in dataclasses.fields(RunConfig) if f.name != "init_network")

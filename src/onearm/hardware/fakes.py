@@ -37,7 +37,6 @@ import numpy as np
 from onearm.sensing.mpu6050_spec import ACCEL_LSB_PER_G, GYRO_LSB_PER_DPS, G
 
 
-
 class EmulatedClock:
     """Emulated time in seconds. ``sleep(dt)`` advances it and calls every listener
     ``listener(t_s)`` in the order added (put the simulator first, the devices after)."""

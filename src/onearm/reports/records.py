@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import math
+import os
 from pathlib import Path
 
 from onearm.errors import BadInput

@@ -39,9 +39,8 @@ from typing import Callable, Protocol
 import numpy as np
 
 from onearm.errors import BadInput, HardwareError
-from onearm.robots.pose import relative
 from onearm.robots.base import NAN, Outcome
-
+from onearm.robots.pose import relative
 from onearm.sensing.estimate import Estimate, estimate_stroke
 from onearm.sensing.still import StillRule
 

@@ -112,13 +112,7 @@ def estimate_stroke(accel_ms2, gyro_rads, sample_hz: float, rest_start_s: float,
     w = np.asarray(gyro_rads, dtype=float)
     if a.ndim != 2 or a.shape[1] != 3 or a.shape != w.shape:
         raise BadInput(f"IMU samples: give accel and gyro as (n, 3) arrays, got {a.shape}, {w.shape}")
-    try:
-        r = np.asarray(imu_position_m, dtype=float)
-    except (TypeError, ValueError):
-        r = np.full(1, np.nan)
-    if r.shape != (3,) or not np.all(np.isfinite(r)) or np.any(np.abs(r) > 1.0):
-        raise BadInput(f"IMU position {imu_position_m!r}: give [x, y, z] in m from the "
-                       "chassis origin (within 1 m), e.g. [-0.015, 0, 0.048]")
+    r = imu_position(imu_position_m)
     dt = 1.0 / float(sample_hz)
     n = len(a)
     n0 = max(1, int(round(rest_start_s * sample_hz)))
@@ -156,3 +150,15 @@ def estimate_stroke(accel_ms2, gyro_rads, sample_hz: float, rest_start_s: float,
     return Estimate(float(100 * d @ fwd), float(100 * d @ left), float(np.rad2deg(dpsi)))
 
 
+def imu_position(v) -> np.ndarray:
+    """The IMU's position ``[x, y, z]`` (m, from the chassis origin in the sensor's axes,
+    within 1 m) as an array, or BadInput naming the value and the fix."""
+    try:
+        r = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        r = np.full(1, np.nan)
+    if r.shape != (3,) or not np.all(np.isfinite(r)) or np.any(np.abs(r) > 1.0):
+        raise BadInput(f"IMU position (position_m) {v!r} is invalid: give [x, y, z], m from "
+                       "the chassis origin in the sensor's axes (within 1 m), e.g. "
+                       "[-0.015, 0.0, 0.048]")
+    return r

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from onearm.sensing.mpu6050_spec import MPU6050Config, G
+from onearm.sensing.mpu6050_spec import G, MPU6050Config
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ from onearm.robots import stroke as gaits
 from onearm.robots.base import Outcome
 from onearm.robots.pi.build import make_imu, make_outputs
 from onearm.robots.pi.config import SERVOS, RobotConfig, load_robot_config
+from onearm.sensing.estimate import imu_position
 from onearm.sensing.mpu6050_spec import MPU6050Config
 from onearm.sensing.still import StillRule
 from onearm.stopping import Terminated, sigterm_raises
@@ -77,7 +78,7 @@ class PiRobot:
         self.truth, self._on_close = truth, on_close
         self.lost_imu_s = max(float(lost_imu_s), 5.0 / imu.sample_rate_hz)
         self.trace = trace
-        self.imu_position_m = _position(imu_position_m)
+        self.imu_position_m = imu_position(imu_position_m)
         self.n_servos = 2
         self.limits_deg = np.array([[s.config.min_deg, s.config.max_deg] for s in servos])
         self.home_deg = np.array([s.config.rest_deg for s in servos])
@@ -238,17 +239,6 @@ class PiRobot:
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.state = dict(state)
-
-
-def _position(v) -> np.ndarray:
-    try:
-        r = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        r = np.full(1, np.nan)
-    if r.shape != (3,) or not np.all(np.isfinite(r)) or np.any(np.abs(r) > 1.0):
-        raise BadInput(f"[imu] position_m = {v!r} is invalid: give [x, y, z], m from the "
-                       "chassis origin in the sensor's axes, e.g. [-0.015, 0.0, 0.048]")
-    return r
 
 
 class _PiBody:
