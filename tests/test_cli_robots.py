@@ -90,6 +90,7 @@ def test_a_turn_the_robot_cannot_make_is_told_so(tmp_path, capsys):
     assert last["converged"] is False  # the last network, marked as not trained
 
 
+@sim
 def test_turn_on_a_robot_that_can_turn_converges(tmp_path, capsys):
     strong = tmp_path / "strong.toml"
     strong.write_text("[params]\nmass_servo_kg = 0.045\ntorque_scale = 2.0\n")
