@@ -292,8 +292,7 @@ def _replay(robot: Robot, records: list[dict[str, Any]], trials: int) -> None:
     """Make every recorded stroke again, in order, with the command it was given: a fresh
     emulated world then is where the interrupted one was after its last recorded
     generation."""
-    commands = [s["command_deg"] for r in records for s in r.get("strokes", [])
-                if "command_deg" in s]
+    commands = [m["command_deg"] for r in records for m in r.get("measured", [])]
     if len(commands) != trials:
         raise BadInput(f"the records hold {len(commands)} of the run's {trials} strokes, so "
                        "the emulated world cannot be made again: start a new run")
@@ -353,7 +352,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
 
     request(x)
 
-    strokes: list[tuple[str, Outcome, np.ndarray]] = []
+    strokes: list[tuple[str, Outcome]] = []
     measured: list[dict[str, Any]] = []  # every stroke's command and measured motion
 
     def perform(y: np.ndarray, kind: str) -> Outcome:
@@ -361,7 +360,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         trials += 1
         command = amap.denormalize(y)
         outcome = robot.perform(command)
-        strokes.append((kind, outcome, command))
+        strokes.append((kind, outcome))
         measured.append({"kind": kind, "command_deg": _json_floats(command),
                          "measured": _json_floats([outcome.dx_cm, outcome.dy_cm,
                                                    outcome.dheading_deg])})
@@ -375,7 +374,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
         best, best_loss = explore()
-        explored = [o for kind, o, _ in strokes if kind == "explore"]
+        explored = [o for kind, o in strokes if kind == "explore"]
         if motion:
             _check_reach(config, task, explored)
         else:
@@ -444,9 +443,8 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         record = {"generation": g, "network": used, "converged": converged,
                   "cannot_reach": cannot, "best_stroke": _json_best(reach.best),
                   "error": _json_floats(err), "angles_deg": _json_floats(angles),
-                  "strokes": [{"kind": k, "command_deg": [float(a) for a in c],
-                               "angles_deg": [float(a) for a in o.angles_deg],
-                               "trace": o.trace} for k, o, c in strokes if o.trace is not None],
+                  "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
+                               "trace": o.trace} for k, o in strokes if o.trace is not None],
                   "measured": list(measured),
                   "after": {"params": net.get_params().tolist(), "optimizer": opt.get_state(),
                             "rng": rng.bit_generator.state, "robot": robot.get_state(),
