@@ -1,5 +1,5 @@
-"""Baselines (Q-learning, CMA-ES, random search, (1+1)-ES, TPE, the no-network control):
-small budgets on the MuJoCo robot."""
+"""Baselines (Q-learning, CMA-ES, random search, (1+1)-ES, TPE, GP Bayesian optimization,
+the no-network control): small budgets on the MuJoCo robot."""
 
 from __future__ import annotations
 
@@ -54,6 +54,8 @@ class CountingRobot:
 def _run(name: str, seed: int = 3, blind: bool = False):
     if name == "bayesopt":
         pytest.importorskip("optuna")
+    if name == "gpbo":
+        pytest.importorskip("bayes_opt")
     robot = CountingRobot(seed, blind)
     recs = LEARNERS[name](robot, BUDGET, np.random.default_rng(seed), 2.0)
     return robot, recs

@@ -12,16 +12,25 @@ strokes, learning only from each stroke's *measured* motion (``dx_cm``,
 * :mod:`.random_search` uniform random strokes, keeping the best measured;
 * :mod:`.oneplusone` a (1+1) evolution strategy with the 1/5 success rule;
 * :mod:`.bayesopt` Bayesian optimization (optuna's TPE sampler);
+* :mod:`.gpbo` Bayesian optimization with a Gaussian process (``bayesian-optimization``);
 * :mod:`.control` the no-network control: onearm's exploration, then a (1+1)-ES.
 
 Each keeps ``RecordingRobot.incumbent``: the stroke it would make if asked now.
 May import errors and robots; ``cma`` (extra ``baselines``) inside :mod:`.cmaes`, ``optuna``
-(extra ``bench``) inside :mod:`.bayesopt`.
+(extra ``bench``) inside :mod:`.bayesopt`, ``bayes_opt`` (extra ``bench``) inside :mod:`.gpbo`.
 """
 
 from __future__ import annotations
 
-from onearm.baselines import bayesopt, cmaes, control, oneplusone, qlearning, random_search
+from onearm.baselines import (
+    bayesopt,
+    cmaes,
+    control,
+    gpbo,
+    oneplusone,
+    qlearning,
+    random_search,
+)
 from onearm.baselines.common import (
                                 Learner,
                                 RecordingRobot,
@@ -33,7 +42,8 @@ from onearm.baselines.common import (
 #: name -> ``run`` function of each baseline.
 LEARNERS: dict[str, Learner] = {"qlearning": qlearning.run, "cmaes": cmaes.run,
                                 "random": random_search.run, "oneplusone": oneplusone.run,
-                                "bayesopt": bayesopt.run, "control": control.run}
+                                "bayesopt": bayesopt.run, "gpbo": gpbo.run,
+                                "control": control.run}
 
 __all__ = ["LEARNERS", "RecordingRobot", "StrokeRecord", "measured_reward",
            "trials_to_success"]
