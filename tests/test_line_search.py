@@ -27,51 +27,90 @@ def start(y0):
     return net, ls
 
 
-def test_the_network_always_makes_the_best_measured_stroke():
-    net, ls = start([0.3, 0.4])
-    rng = np.random.default_rng(1)
-    seen = []
-
-    def stroke(y):
-        seen.append(bowl(y))
-        return seen[-1]
-
-    for _ in range(30):
+def run(ls, net, loss_of, n, rng, grad=None):
+    """``n`` generations: the network's stroke, its loss, the line search's judgement."""
+    made = []
+    for _ in range(n):
         y = net.forward(X)
-        loss = bowl(y)
-        ls.generation(y, loss, 2 * (y - [0.8, 0.9]), net, X, stroke, rng)
-        # the network's next stroke is the best measured one, within fit_outputs' tolerance
-        assert bowl(net.forward(X)) <= min(seen + [loss]) + 1e-3
-    assert bowl(net.forward(X)) < 0.01 < bowl([0.3, 0.4])
+        made.append((y.copy(), loss_of(y)))
+        g = np.zeros(2) if grad is None else grad(y)
+        ls.generation(y, made[-1][1], g, net, X, rng)
+    return made
 
 
-def test_a_worse_probe_leaves_the_network_and_shrinks_the_step():
-    net, ls = start([0.8, 0.9])
-    before = net.get_params().copy()
-    ls.generation(net.forward(X), 0.0, np.array([1.0, 0.0]), net, X, lambda y: 5.0,
-                  np.random.default_rng(0))
-    assert np.array_equal(net.get_params(), before)
-    assert ls.step < 0.1
+def test_each_generation_strokes_a_new_candidate_and_the_incumbent_is_the_best():
+    net, ls = start([0.3, 0.4])
+    made = run(ls, net, bowl, 40, np.random.default_rng(1),
+               grad=lambda y: 2 * (y - [0.8, 0.9]))
+    # the incumbent is the best stroke measured (or the mean of its repeats)
+    assert ls.best_loss <= min(loss for _, loss in made) + 1e-9 or ls.n > 1
+    assert bowl(ls.best_y) < 0.005 < bowl([0.3, 0.4])
+    # most generations stroke something new (repeats of the incumbent are the exception)
+    distinct = sum(np.max(np.abs(a - b)) > 1e-3 for (a, _), (b, _) in zip(made, made[1:]))
+    assert distinct >= 30
 
 
-def test_the_incumbent_loss_is_the_mean_of_its_strokes():
+def test_a_worse_stroke_shrinks_the_step_and_the_next_starts_from_the_incumbent():
     net, ls = start([0.5, 0.5])
+    best = list(ls.best_y)
+    y = net.forward(X) + [0.1, 0.0]  # a candidate one step away, measured worse
+    ls.generation(y, 5.0, np.zeros(2), net, X, np.random.default_rng(0))
+    assert ls.best_y == best and ls.step < 0.1
+    # the next stroke is one (shorter) step from the incumbent
+    assert abs(np.linalg.norm(net.forward(X) - best) - ls.step) < 1e-3
+
+
+def test_a_better_stroke_becomes_the_incumbent_and_the_search_goes_on_along_its_line():
+    net, ls = start([0.5, 0.5])
+    ls.generation(net.forward(X) + [0.01, 0.0], -100.0, np.array([-1.0, 0.0]), net, X,
+                  np.random.default_rng(0))
+    first = np.array(ls.direction)
     y = net.forward(X)
-    ls.start(y, -2.0, 1)
-    ls.generation(y, -1.0, np.zeros(2), net, X, lambda yp: 0.0, np.random.default_rng(0))
+    ls.generation(y, -200.0, np.zeros(2), net, X, np.random.default_rng(1))
+    assert np.allclose(ls.best_y, y) and ls.step > 0.1 * 1.4
+    assert np.allclose(ls.direction, first)  # the same line
+
+
+def test_after_failures_in_a_row_the_incumbent_is_made_again_and_its_loss_averaged():
+    net, ls = start([0.5, 0.5])
+    ls.start(net.forward(X), -2.0, 1)
+    rng = np.random.default_rng(0)
+    for _ in range(ls.remeasure):  # candidates, each worse than the incumbent
+        ls.generation(net.forward(X) + 0.01, 5.0, np.zeros(2), net, X, rng)
+    assert np.allclose(net.forward(X), ls.best_y, atol=1e-3)  # the incumbent again
+    ls.generation(net.forward(X), -1.0, np.zeros(2), net, X, rng)
     assert ls.best_loss == -1.5 and ls.n == 2
+
+
+def test_a_stalled_search_makes_a_far_stroke():
+    net, ls = start([0.5, 0.5])
+    rng = np.random.default_rng(2)
+    steps = []
+    for _ in range(ls.stall + 2):
+        ls.generation(net.forward(X) + 0.01, 5.0, np.zeros(2), net, X, rng)
+        steps.append(np.linalg.norm(net.forward(X) - ls.best_y))
+    assert max(steps) > 0.3 > max(steps[:ls.stall - 1])
+
+
+def test_strokes_reach_the_servo_box_s_corner_where_the_best_stroke_is():
+    """A landscape that rises to the box's corner (a full sweep of both servos crawls
+    furthest): the search ends within a degree of it, not kept off the edges."""
+    net, ls = start([0.6, 0.7])
+    run(ls, net, lambda y: -float(np.sum(y)), 40, np.random.default_rng(5),
+        grad=lambda y: -np.ones(2))
+    assert min(ls.best_y) > 1 - 1 / 180
 
 
 def test_state_round_trip_continues_identically():
     net, ls = start([0.3, 0.4])
-    ls.generation(net.forward(X), bowl(net.forward(X)), np.zeros(2), net, X, bowl,
+    ls.generation(net.forward(X), bowl(net.forward(X)), np.zeros(2), net, X,
                   np.random.default_rng(3))
     other = LineSearch(0.2)
     other.set_state(json.loads(json.dumps(ls.get_state())))
+    other.step0 = ls.step0
     net2 = Network.from_dict(net.to_dict())
     for a, n in ((ls, net), (other, net2)):
-        a.generation(n.forward(X), bowl(n.forward(X)), np.zeros(2), n, X, bowl,
-                     np.random.default_rng(4))
+        run(a, n, bowl, 5, np.random.default_rng(4))
     assert ls.get_state() == other.get_state()
     assert np.array_equal(net.get_params(), net2.get_params())
 

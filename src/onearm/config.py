@@ -256,10 +256,11 @@ class RunConfig:
     (see ``onearm.learner.explore.TrustRegion``); on by default for physical tasks."""
 
     line_search: bool = _field(False, flag="--line-search", parse=bool, example=True)
-    """Crawl with ``--distance max``: keep the best measured stroke as the network's
-    target and step from it along the estimated gradient, the step following measured
-    success (see ``onearm.learner.explore.LineSearch``; replaces the optimizer step and
-    the trust region there); on by default for crawl, ignored by other tasks."""
+    """Crawl with ``--distance max``: keep the best measured stroke as the incumbent and
+    fit the network each generation to a new stroke one step from it along the estimated
+    gradient, clipped to the servo limits, the step following measured success (see
+    ``onearm.learner.explore.LineSearch``; replaces the optimizer step and the trust
+    region there); on by default for crawl, ignored by other tasks."""
 
     line_step: float = _field(0.1, flag="--line-step", parse=parse_number, example=0.1)
     """``--line-search``: the first step, network output units (fractions of each servo's

@@ -188,71 +188,102 @@ class Reach:
             self.best_miss = math.inf if state["best_miss"] is None else state["best_miss"]
             self.best, self.failed_restarts = state["best"], state["failed_restarts"]
 class LineSearch:
-    """``--distance max``: the best measured stroke is the incumbent and the network's
-    target; each generation steps from it along the estimated gradient with a step that
-    follows measured success.
+    """``--distance max``: a line search over the strokes, one stroke per generation. The
+    best measured stroke is the incumbent; each generation the network is fitted by
+    backpropagation (:func:`fit_outputs`) to the next stroke to try, which is the
+    generation's stroke, so every trial measures a new stroke.
 
-    Each generation's stroke is the network's output, which is fitted to the incumbent,
-    so it measures the incumbent once more (its loss is the mean of its measurements, so
-    one lucky stroke does not hold the search). Then up to ``max_probes`` strokes go along
-    the descent direction ``-dL/dy`` (the response model's gradient): the first ``step``
-    away (network output units, fractions of each servo's range), each further one after
-    a success one step further. A stroke better than the incumbent's mean becomes the
-    incumbent, the network is fitted to it by backpropagation (:func:`fit_outputs`) and
-    the step grows x ``GROW``; the first failure shrinks the step x ``SHRINK`` and ends the
-    generation (``1.5`` and ``1.5 ** -0.5``: a 1/5-like success rule, the step stays where
-    about one stroke in four improves). The step stays within [``MIN_STEP``, ``MAX_STEP``]."""
+    The next stroke is one ``step`` (network output units, fractions of each servo's
+    range) from the incumbent along a direction: the response model's descent direction
+    ``-dL/dy`` plus Gaussian noise of ``spread`` (relative to the gradient's unit length),
+    a random direction while the model cannot tell. Strokes are clipped to the servo box
+    (``LINE_MARGIN`` off its ends, where the sigmoids' outputs saturate), so a step past
+    an edge lands on it. A stroke better than the incumbent's mean becomes the incumbent,
+    the step grows x ``GROW`` and the search goes on along the same line; a worse one
+    shrinks the step x ``SHRINK`` and draws a new direction (a 1/5-like success rule: the
+    step stays where about one stroke in four improves), within [``MIN_STEP``,
+    ``MAX_STEP``]. After ``remeasure`` failures in a row the incumbent is made again and
+    its loss becomes the mean of its measurements, so one lucky reading does not hold the
+    search; after ``stall`` generations with no new incumbent the step starts over at
+    ``step``, so a search stuck on a local optimum tries far strokes again."""
 
-    def __init__(self, step: float, max_probes: int = 2, spread: float = 1.0):
-        self.step, self.max_probes, self.spread = float(step), int(max_probes), float(spread)
+    def __init__(self, step: float, spread: float = 1.0, remeasure: int = 5,
+                 stall: int = 8):
+        self.step0 = self.step = float(step)
+        self.spread, self.remeasure, self.stall = float(spread), int(remeasure), int(stall)
         self.best_loss = math.inf  # mean of the incumbent's measurements, loss units
         self.best_y: list[float] | None = None
         self.n = 0  # measurements in that mean
+        self.direction: list[float] | None = None  # the line being followed
+        self.failures = 0  # strokes in a row that did not beat the incumbent
+        self.since = 0  # generations since the last new incumbent
 
     def start(self, y: np.ndarray, loss: float, n: int) -> None:
         """The incumbent after exploration: its outputs and mean loss of ``n`` strokes."""
         self.best_y, self.best_loss, self.n = [float(v) for v in y], float(loss), int(n)
 
     def generation(self, y: np.ndarray, loss: float, grad_y: np.ndarray, net: Network,
-                   x: float, stroke, rng: np.random.Generator) -> None:
-        """After the generation's stroke ``y`` (loss ``loss``) and its gradient ``grad_y``:
-        the probes. ``stroke(y) -> loss`` makes one counted probe stroke."""
+                   x: float, rng: np.random.Generator) -> None:
+        """After the generation's stroke ``y`` (measured loss ``loss``; ``grad_y`` is the
+        response model's dL/dy): judge it and fit the network to the next stroke."""
         y = np.asarray(y, dtype=float)
-        if self.best_y is None or np.max(np.abs(y - self.best_y)) > 1e-3:
-            self.best_y, self.best_loss, self.n = y.tolist(), math.inf, 0  # a new incumbent
-        if math.isfinite(loss):
-            total = (0.0 if self.n == 0 else self.best_loss * self.n) + loss
-            self.n += 1
-            self.best_loss = total / self.n
-        norm = float(np.linalg.norm(grad_y))
-        ok = math.isfinite(norm) and norm > 0  # else: no gradient yet, a random direction
-        g = -np.asarray(grad_y, dtype=float) / norm if ok else np.zeros(len(y))
-        here, d = y, None
-        for _ in range(self.max_probes):
-            if d is None:  # a new direction: the gradient's, perturbed
-                d = g + rng.standard_normal(len(g)) * self.spread
-                d /= np.linalg.norm(d)
-            cand = np.clip(here + self.step * d, LINE_MARGIN, 1 - LINE_MARGIN)
-            lc = stroke(cand)
-            if math.isfinite(lc) and lc < self.best_loss:
-                self.best_y, self.best_loss, self.n = cand.tolist(), float(lc), 1
+        again = self.best_y is not None and np.max(np.abs(y - self.best_y)) <= 1e-3
+        if self.best_y is None or (not again and math.isfinite(loss)
+                                   and loss < self.best_loss):
+            if self.best_y is not None:  # a better stroke: on along the same line
                 self.step = min(MAX_STEP, self.step * GROW)
-                here = cand  # on along the same line
-            else:
-                self.step = max(MIN_STEP, self.step * SHRINK)
-                d = None
-        if np.max(np.abs(here - y)) > 0:
-            fit_outputs(net, x, here)
+            self.best_y, self.best_loss, self.n = y.tolist(), float(loss), 1
+            self.failures = self.since = 0
+        elif again:  # the incumbent made again: its loss is the mean of its strokes
+            if math.isfinite(loss):
+                total = (0.0 if self.n == 0 else self.best_loss * self.n) + loss
+                self.n += 1
+                self.best_loss = total / self.n
+            self.failures = 0
+            self.since += 1
+        else:  # worse: a shorter step, a new direction
+            self.step = max(MIN_STEP, self.step * SHRINK)
+            self.direction = None
+            self.failures += 1
+            self.since += 1
+        self.propose(net, x, grad_y, rng)
+
+    def propose(self, net: Network, x: float, grad_y: np.ndarray,
+                rng: np.random.Generator) -> None:
+        """Fit the network to the next stroke to try (after :meth:`start`, the first)."""
+        jump = self.since > self.stall
+        if jump:  # stuck on a local optimum: one far stroke, in a random direction
+            self.step, self.direction, self.since = MAX_STEP, None, 0
+        best = np.asarray(self.best_y)
+        if self.failures >= self.remeasure:
+            nxt = best
+            self.failures = 0
+        else:
+            if self.direction is None:
+                norm = float(np.linalg.norm(grad_y))
+                g = (-np.asarray(grad_y, dtype=float) / norm
+                     if math.isfinite(norm) and norm > 0 else np.zeros(len(best)))
+                d = (0 if jump else g) + rng.standard_normal(len(g)) * self.spread
+                self.direction = (d / np.linalg.norm(d)).tolist()
+            nxt = np.clip(best + self.step * np.asarray(self.direction),
+                          LINE_MARGIN, 1 - LINE_MARGIN)
+        fit_outputs(net, x, nxt)
 
     def get_state(self) -> dict[str, Any]:
         return {"step": self.step, "n": self.n, "best_y": self.best_y,
-                "best_loss": self.best_loss if math.isfinite(self.best_loss) else None}
+                "best_loss": self.best_loss if math.isfinite(self.best_loss) else None,
+                "direction": self.direction, "failures": self.failures, "since": self.since}
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.step, self.n, self.best_y = float(state["step"]), int(state["n"]), state["best_y"]
         self.best_loss = math.inf if state["best_loss"] is None else float(state["best_loss"])
+        self.direction = state.get("direction")
+        self.failures, self.since = int(state.get("failures", 0)), int(state.get("since", 0))
 
 
 GROW, SHRINK = 1.5, 1.5 ** -0.5
-MIN_STEP, MAX_STEP = 0.005, 0.3
-LINE_MARGIN = 0.02  # keep line-search strokes off the sigmoids' flat ends
+MIN_STEP, MAX_STEP = 0.005, 0.5
+#: Line-search strokes stay this far (network units) inside the servo box: 0.18 degrees on
+#: 0..180, where a sigmoid output needs a pre-activation of about 6.9, which
+#: :func:`fit_outputs` reaches in a few steps.
+LINE_MARGIN = 0.001

@@ -381,8 +381,9 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
             _check_goal(config, explored)
         if best is not None:
             fit_outputs(net, x, best)
-            if line is not None:
+            if line is not None:  # generation 1 strokes the first candidate from it
                 line.start(best, best_loss, 2)
+                line.propose(net, x, np.zeros(robot.n_servos), rng)
     for g in range(start, config.max_generations + 1):
         if g > 1:
             strokes.clear()  # generation 1 also records the first exploration strokes
@@ -418,14 +419,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
                 reach.restart_failed()
                 cannot = reach.cannot_reach()
         elif not converged and line is not None:
-            grad_y = task.model_gradient(y, outcome)
-
-            def probe(yp: np.ndarray) -> float:
-                o = perform(yp, "probe")
-                task.observe(yp, o)
-                return task.stroke_loss(o)
-
-            line.generation(y, loss, grad_y, net, x, probe, rng)
+            line.generation(y, loss, task.model_gradient(y, outcome), net, x, rng)
         elif not converged and (trust is None or trust.judge(loss, net, opt, g)):
             grad_y = task.output_gradient(y, outcome, err, lambda yp: perform(yp, "probe"), rng)
             opt.schedule.observe(loss)
@@ -460,6 +454,10 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
             progress(g, config.max_generations, err, converged)
         if converged or cannot or _saturated(config, record["after"]):
             return _finish(log, record, _status(record), _reason(config, record))
+    if line is not None and line.best_y is not None:
+        # the saved network makes the best measured stroke, not the last one tried
+        fit_outputs(net, x, np.asarray(line.best_y))
+        record = {**record, "network": net.to_dict()}
     return _finish(log, record, "not_converged", "max_generations")
 
 
