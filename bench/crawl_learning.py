@@ -3,16 +3,17 @@
     .venv/bin/python bench/crawl_learning.py --seed 0 --workers 2          # the benchmark
     .venv/bin/python bench/crawl_learning.py --seed 0 --workers 2 --quick  # a smoke run
 
-**Robots.** Robot ``i`` is the MuJoCo robot with its own sensor noise (``[i, 1]``, as
-``onearm train --seed i`` makes it), its own start pose (``i % 4`` random strokes made
-before the learner starts, not counted), and, when the simulator has robot variants
-(``SimRobot(variant=...)``), variant ``i``. Tuning robots are ``10000 + seed*1000 + k``;
-held-out robots ``seed*1000 + k``: no learner is tuned on a robot it is scored on.
+**Robots.** Robot ``i`` is the simulator's robot variant ``i`` (``onearm train --variant
+i``: its own 23 physical parameters drawn from their distributions; 0 is the nominal
+robot), with its own sensor noise (``[i, 1]``, as ``onearm train --seed i`` makes it) and
+its own start pose (``i % 4`` random strokes made before the learner starts, not
+counted). Tuning robots are ``10000 + seed*1000 + k``; held-out robots ``seed*1000 + k``:
+no learner is tuned on a robot it is scored on.
 
-**Each robot's best.** An exhaustive grid of strokes (``--grid-step`` degrees over both
-servos, each from the settled home pose, ground truth) gives the robot's best stroke:
-the highest true dx with |true heading change| <= ``--heading-tol``; cached under /tmp
-by the simulator's files (and variant).
+**Each robot's best.** A grid of strokes (``--grid-step`` degrees over both servos, then
+2.5 degrees around its best, each from the settled home pose, ground truth) gives the
+robot's best stroke: the highest true dx with |true heading change| <= ``--heading-tol``;
+cached under /tmp by the simulator's files and the variant.
 
 **The policy and its quality.** Every learner keeps its *incumbent*, the stroke it would
 make if asked to crawl now (onearm: its network's latest stroke; CMA-ES: the mean;
@@ -39,7 +40,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import hashlib
-import inspect
 import json
 import os
 import platform
@@ -61,13 +61,16 @@ PAPER = {"optimizer": "gd", "explore_strokes": 0, "trust_region": False, "line_s
 #: label -> (kind, fixed settings, candidate settings for tuning; [] = not tuned)
 LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     "onearm, defaults": ("onearm", {}, []),
-    "onearm, tuned": ("onearm", {}, [{}, {"line_step": 0.2}, {"line_step": 0.05},
-                                     {"explore_strokes": 8}]),
+    "onearm, tuned": ("onearm", {}, [{}, {"explore_strokes": 4, "line_step": 0.3},
+                                     {"explore_strokes": 8, "line_step": 0.3},
+                                     {"explore_strokes": 0, "line_step": 0.45}]),
     "onearm from the user's start, no exploration (tuned)": (
         "onearm", {"explore_strokes": 0, "from_user_start": True},
-        [{}, {"line_step": 0.05}, {"line_step": 0.2}, {"line_step": 0.3}]),
+        [{}, {"line_step": 0.2}, {"line_step": 0.3}, {"line_step": 0.45}]),
     "paper: H20 plain gd, no exploration (tuned lr)": (
         "onearm", PAPER, [{"lr": 0.03}, {"lr": 0.1}, {"lr": 0.3}, {"lr": 1.0}]),
+    "Bayesian optimization, Gaussian process (tuned)": (
+        "gpbo", {}, [{}, {"n_init": 3}, {"n_init": 10}, {"acquisition": "ucb"}]),
     "Bayesian optimization, optuna TPE (tuned)": (
         "bayesopt", {}, [{"n_startup": 5}, {"n_startup": 10}, {"n_startup": 20},
                          {"n_startup": 10, "multivariate": False}]),
@@ -92,19 +95,20 @@ STREAMS = [lb for lb in LEARNERS if not lb.startswith("onearm from")] + [
 
 
 # -- robots ------------------------------------------------------------------------------
-def _variant_kw(robot_id: int) -> dict:
-    from onearm.robots.sim.robot import SimRobot
+def _params(robot_id: int):
+    """Robot ``robot_id``'s physical parameters: the simulator's variant ``robot_id``
+    (variant 0 is the nominal robot)."""
+    from onearm.robots.sim.params import make_params
 
-    return ({"variant": robot_id} if "variant" in inspect.signature(SimRobot).parameters
-            else {})
+    return make_params(robot_id)
 
 
 def make_robot(robot_id: int):
-    """Robot ``robot_id``: its noise, its start pose, its variant when there are some."""
+    """Robot ``robot_id``: its variant, its sensor noise, its start pose."""
     from onearm.robots.sim.robot import SimRobot
 
     r = SimRobot(rng=np.random.default_rng([robot_id, ROBOT_STREAM]), trace=False,
-                 **_variant_kw(robot_id))
+                 params=_params(robot_id))
     w = np.random.default_rng([robot_id, WARMUP_STREAM])
     lo, hi = r.limits_deg[:, 0], r.limits_deg[:, 1]
     for _ in range(robot_id % 4):
@@ -112,44 +116,74 @@ def make_robot(robot_id: int):
     return r
 
 
-def _sim_key(variant: dict) -> str:
-    h = hashlib.sha256(json.dumps(variant, sort_keys=True).encode())
+def _sim_key(robot_id: int) -> str:
+    h = hashlib.sha256(json.dumps(_params(robot_id).values, sort_keys=True).encode())
     for p in sorted((ROOT / "src" / "onearm" / "robots" / "sim").glob("*.py")) + [
             ROOT / "src" / "onearm" / "assets" / "onearm.xml"]:
         h.update(p.read_bytes())
     return h.hexdigest()[:12]
 
 
-def _grid_row(a) -> list[tuple[float, float, float, float]]:
-    shoulder, step, variant = a
+def _strokes(a) -> list[tuple[float, float, float, float]]:
+    """True (shoulder, elbow, dx, dheading) of each stroke, each from the settled home pose."""
+    robot_id, strokes = a
     from onearm.robots.sim.robot import SimRobot
 
-    r = SimRobot(seed=0, trace=False, **variant)
+    r = SimRobot(seed=0, trace=False, params=_params(robot_id))
     start = r.get_state()
     out = []
-    for e in np.arange(r.limits_deg[1, 0], r.limits_deg[1, 1] + 1e-9, step):
+    for s, e in strokes:
         r.set_state(start)
-        o = r.perform([shoulder, e])
-        out.append((float(shoulder), float(e), float(o.true_dx_cm), float(o.true_dheading_deg)))
+        o = r.perform([s, e])
+        out.append((float(s), float(e), float(o.true_dx_cm), float(o.true_dheading_deg)))
+    r.close()
     return out
 
 
-def grid_best(variant: dict, step: float, tol: float, pool) -> dict:
-    path = Path(tempfile.gettempdir()) / (
-        f"onearm_crawlbest_{_sim_key(variant)}_step{step:g}_tol{tol:g}.json")
-    if path.exists():
-        return json.loads(path.read_text())
+REFINE = 2.5  # degrees: the fine grid around the coarse grid's best stroke, +-2 of these
+
+
+def grid_best(ids: list[int], step: float, tol: float, pool) -> dict[int, dict]:
+    """Each robot's best stroke: the highest true dx with |true heading| <= ``tol`` on a
+    ``step``-degree grid over both servos, then on a ``REFINE``-degree grid around it
+    (within the servo limits); cached under /tmp by the simulator's files and variant."""
     from onearm.robots.sim.robot import SimRobot
 
-    lim = SimRobot(seed=0, trace=False, **variant).limits_deg
-    rows = [r for part in pool.map(_grid_row, [(s, step, variant) for s in np.arange(
-        lim[0, 0], lim[0, 1] + 1e-9, step)]) for r in part]
-    ok = [r for r in rows if abs(r[3]) <= tol]
-    s, e, dx, dh = max(ok, key=lambda r: r[2])
-    best = {"shoulder_deg": s, "elbow_deg": e, "dx_cm": dx, "dheading_deg": dh,
-            "strokes": len(rows)}
-    path.write_text(json.dumps(best))
-    return best
+    out, todo = {}, []
+    for i in ids:
+        path = Path(tempfile.gettempdir()) / (
+            f"onearm_crawlbest_{_sim_key(i)}_step{step:g}_tol{tol:g}_r{REFINE:g}.json")
+        if path.exists():
+            out[i] = json.loads(path.read_text())
+        else:
+            todo.append((i, path))
+    if not todo:
+        return out
+    lim = SimRobot(seed=0, trace=False).limits_deg
+    axes = [np.arange(lo, hi + 1e-9, step) for lo, hi in lim]
+    rows = {i: [] for i, _ in todo}
+    jobs = [(i, [(s, e) for e in axes[1]]) for i, _ in todo for s in axes[0]]
+    for (i, _), part in zip(jobs, pool.map(_strokes, jobs)):
+        rows[i].extend(part)
+
+    def best_of(rs):
+        ok = [r for r in rs if abs(r[3]) <= tol]
+        return max(ok, key=lambda r: r[2])
+
+    fine = []
+    for i, _ in todo:
+        s0, e0 = best_of(rows[i])[:2]
+        d = REFINE * np.arange(-2, 3)
+        fine.append((i, [(s, e) for s in np.clip(s0 + d, *lim[0]) for e in
+                         np.clip(e0 + d, *lim[1])]))
+    for (i, _), part in zip(fine, pool.map(_strokes, fine)):
+        rows[i].extend(part)
+    for i, path in todo:
+        s, e, dx, dh = best_of(rows[i])
+        out[i] = {"shoulder_deg": s, "elbow_deg": e, "dx_cm": dx, "dheading_deg": dh,
+                  "strokes": len(rows[i])}
+        path.write_text(json.dumps(out[i]))
+    return out
 
 
 # -- one run -----------------------------------------------------------------------------
@@ -157,6 +191,7 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
     from onearm.baselines.common import BudgetExhausted
     from onearm.config import RunConfig
     from onearm.factory import make_angle_map, make_task
+    from onearm.learner import loop
     from onearm.learner.loop import train
 
     settings = dict(settings)
@@ -192,13 +227,34 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
                 rec.incumbent = last[0]
         return error(outcome)
 
+    searching = [False]  # the line search keeps the incumbent once it has started
+
     def incumbent_row(outcome):  # once per generation, after its stroke's error
         nonlocal explored
         explored = None
-        rec.incumbent = last[0]  # the network's stroke (commanded; reached angles differ)
+        if not searching[0]:  # the network's stroke (commanded; reached angles differ)
+            rec.incumbent = last[0]
         return row(outcome)
 
+    class Tracked(loop.LineSearch):
+        """The line search, telling the benchmark its incumbent (the best measured stroke,
+        which the network is fitted back to when the run ends)."""
+
+        def _tell(self):
+            if self.best_y is not None:
+                searching[0] = True
+                rec.incumbent = amap.denormalize(np.asarray(self.best_y))
+
+        def start(self, *a):
+            super().start(*a)
+            self._tell()
+
+        def generation(self, *a):
+            super().generation(*a)
+            self._tell()
+
     task.error, task.row = error_of, incumbent_row
+    plain, loop.LineSearch = loop.LineSearch, Tracked
     with tmp_dir as tmp:
         try:
             return train(cfg, Path(tmp) / "run", parts=(amap, rec, task)).status
@@ -206,6 +262,8 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
             return "budget"
         except Exception as exc:  # noqa: BLE001 (one run never stops the rest): gd diverging
             return type(exc).__name__
+        finally:
+            loop.LineSearch = plain
 
 
 def job(a) -> dict:
@@ -321,7 +379,7 @@ def main(argv=None) -> int:
     ap.add_argument("--check-every", type=int, default=5)
     ap.add_argument("--eval-strokes", type=int, default=2)
     ap.add_argument("--heading-tol", type=float, default=2.0)
-    ap.add_argument("--grid-step", type=float, default=5.0)
+    ap.add_argument("--grid-step", type=float, default=10.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true",
                     help="a smoke run (about 2 minutes): 4 robots, 1 tuning robot, budget 30, "
@@ -345,11 +403,8 @@ def main(argv=None) -> int:
     tune = [10000 + args.seed * 1000 + k for k in range(args.tune_robots)]
     run_args = (args.budget, args.check_every, args.eval_strokes, args.heading_tol, args.seed)
     with ProcessPoolExecutor(args.workers) as pool:
-        variants = {json.dumps(_variant_kw(i), sort_keys=True) for i in held + tune}
-        bests = {v: grid_best(json.loads(v), args.grid_step, args.heading_tol, pool)
-                 for v in sorted(variants)}
-        best_of = {i: bests[json.dumps(_variant_kw(i), sort_keys=True)]["dx_cm"]
-                   for i in held + tune}
+        bests = grid_best(held + tune, args.grid_step, args.heading_tol, pool)
+        best_of = {i: bests[i]["dx_cm"] for i in held + tune}
         t_grid = time.perf_counter() - t0
         # tuning: each candidate on the tuning robots
         todo = [(lb, cand, i) + run_args for lb, (_, _, cands) in LEARNERS.items()
@@ -365,16 +420,17 @@ def main(argv=None) -> int:
                                       for lb in LEARNERS for i in held]))
     wall = time.perf_counter() - t0
     labels = list(LEARNERS)
-    sim = "variants" if any(_variant_kw(0)) else "one model, robots differ by noise and start pose"
     print(f"command: python {' '.join(sys.argv)}")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}, {args.workers} workers; simulator files "
-          f"{_sim_key({})} ({sim})")
-    b = next(iter(bests.values()))
-    print(f"robot's best (grid step {args.grid_step:g} deg, {b['strokes']} strokes, |true heading| "
-          f"<= {args.heading_tol:g} deg): " + "; ".join(
-              f"{bb['dx_cm']:.2f} cm at {bb['shoulder_deg']:g}/{bb['elbow_deg']:g} deg"
-              for bb in bests.values()))
+          f"{_sim_key(0)} (the nominal robot's key)")
+    dx = np.array([bests[i]["dx_cm"] for i in held])
+    corner = np.mean([(bests[i]["shoulder_deg"], bests[i]["elbow_deg"]) == (180.0, 180.0)
+                      for i in held])
+    print(f"robots' best (grid step {args.grid_step:g} deg, then {REFINE:g} deg around its best; "
+          f"|true heading| <= {args.heading_tol:g} deg): true dx median {np.median(dx):.2f} cm "
+          f"[min {dx.min():.2f}, max {dx.max():.2f}], at the servo box's corner (180/180 deg) "
+          f"for {100 * corner:.0f} % of the held-out robots")
     print(f"{len(held)} held-out robots, {len(tune)} tuning robots, {n_cand} candidate settings "
           f"per tuned learner, budget {args.budget} trials, checkpoint every "
           f"{args.check_every} trials ({args.eval_strokes} evaluation strokes)\n")
