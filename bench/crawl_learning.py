@@ -26,7 +26,11 @@ per degree of true heading change beyond the tolerance, as a fraction of the rob
 **Metrics** (held-out robots): trials until reliably good (the first checkpoint at which
 the quality is >= 0.9 of the robot's best), the quality after 20, 50 and 100 trials, the
 fraction of robots never reliably good within the budget; medians with bootstrap 95 %
-intervals (2000 resamples). Learners learn from the IMU's estimates only; every stroke
+intervals (2000 resamples); and each onearm learner against each peer on the same robots:
+the mean difference of their trials until reliably good (never = the budget plus one
+checkpoint) with a paired bootstrap 95 % interval, and on how many robots each was first.
+Checkpoints score the mean of ``--eval-strokes`` (2) strokes, not the next 10 strokes of
+the definition: ``bench/eval_strokes.py`` measures the difference (median 0.2 %). Learners learn from the IMU's estimates only; every stroke
 they make (exploration and probes included) is a trial.
 
 **Fair tuning.** Every learner with settings, onearm's included, gets the same number of
@@ -342,6 +346,38 @@ def summarize(results, labels, best_of, budget, check_every, rng) -> str:
     return "\n".join(lines)
 
 
+def trials_per_robot(results, label, best_of, budget, check_every) -> dict[int, float]:
+    """Robot -> trials until reliably good (``budget + check_every`` when never)."""
+    checks = np.arange(1, budget // check_every + 1) * check_every
+    out = {}
+    for r in results:
+        if r["label"] == label:
+            ok = np.asarray(r["value"]) / best_of[r["robot"]] >= 0.9
+            out[r["robot"]] = float(checks[np.argmax(ok)] if ok.any() else budget + check_every)
+    return out
+
+
+def paired(results, labels, best_of, budget, check_every, rng, n=2000) -> str:
+    """Each onearm learner against each peer on the same robots: the mean difference of
+    trials until reliably good (never = the budget plus one checkpoint) with a paired
+    bootstrap 95 % interval, and on how many robots each was first."""
+    ours = [lb for lb in labels if lb.startswith("onearm")]
+    peers = [lb for lb in labels if not lb.startswith("onearm")]
+    lines = ["| onearm learner | peer | mean trials, onearm - peer [95 % CI] | onearm first "
+             "/ tie / peer first |", "|---|---|---|---|"]
+    for a in ours:
+        ta = trials_per_robot(results, a, best_of, budget, check_every)
+        for b in peers:
+            tb = trials_per_robot(results, b, best_of, budget, check_every)
+            ids = sorted(set(ta) & set(tb))
+            d = np.array([ta[i] - tb[i] for i in ids])
+            boot = d[rng.integers(0, len(d), size=(n, len(d)))].mean(axis=1)
+            lo, hi = np.percentile(boot, [2.5, 97.5])
+            lines.append(f"| {a} | {b} | {d.mean():+.1f} [{lo:+.1f}, {hi:+.1f}] | "
+                         f"{int(np.sum(d < 0))} / {int(np.sum(d == 0))} / {int(np.sum(d > 0))} |")
+    return "\n".join(lines)
+
+
 def plot(results, labels, best_of, budget, check_every, path: Path, rng) -> None:
     import matplotlib
 
@@ -369,6 +405,40 @@ def plot(results, labels, best_of, budget, check_every, path: Path, rng) -> None
     os.replace(tmp, path)
 
 
+def merged(args) -> int:
+    """The table and figure of saved runs (``--merge``)."""
+    by_label: dict[str, list] = {}
+    tuned: dict[str, dict] = {}
+    for path in args.merge:
+        data = json.loads(path.read_text())
+        runs = data if isinstance(data, list) else data["results"]
+        labels = {r["label"] for r in runs}
+        for lb in labels:
+            by_label[lb] = [r for r in runs if r["label"] == lb]
+            if isinstance(data, dict):
+                tuned[lb] = data["tuning"].get(lb, {})
+        print(f"{path}: {', '.join(sorted(labels))}"
+              + (f" (command: {' '.join(data['argv'])})" if isinstance(data, dict) else ""))
+    labels = [lb for lb in LEARNERS if lb in by_label]
+    results = [r for lb in labels for r in by_label[lb]]
+    ids = sorted({r["robot"] for r in results})
+    with ProcessPoolExecutor(args.workers) as pool:
+        bests = grid_best(ids, args.grid_step, args.heading_tol, pool)
+    best_of = {i: bests[i]["dx_cm"] for i in ids}
+    rng = np.random.default_rng(args.seed)
+    print(f"\n{len(ids)} robots\n")
+    print(summarize(results, labels, best_of, args.budget, args.check_every, rng))
+    print("\n" + paired(results, labels, best_of, args.budget, args.check_every, rng))
+    if tuned:
+        print("\ntuning (mean quality over the checkpoints, tuning robots): " + "; ".join(
+            f"{lb.split(',')[0].split(' (')[0]}: " + ", ".join(
+                f"{k} {np.mean(v):.2f}" for k, v in tuned[lb].items())
+            for lb in labels if tuned.get(lb)))
+    plot(results, labels, best_of, args.budget, args.check_every, args.figure, rng)
+    print(f"figure {args.figure}")
+    return 0
+
+
 # -- main --------------------------------------------------------------------------------
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -387,11 +457,18 @@ def main(argv=None) -> int:
     ap.add_argument("--learners", nargs="*", help="only learners whose label contains one "
                     "of these (default: all)")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "img" / "crawl_learning.png")
-    ap.add_argument("--json", type=Path, help="also write every run's result here")
+    ap.add_argument("--json", type=Path, help="also write every run's result (and the "
+                    "tuning) here")
+    ap.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
+                    help="run nothing: the table and figure of runs saved with --json, a "
+                    "later file's learners replacing an earlier's (each run depends only on "
+                    "its learner, settings and robot); give the flags those runs had")
     args = ap.parse_args(argv)
     n_cand = 4
     if args.quick:
         args.robots, args.tune_robots, args.budget, n_cand, args.eval_strokes = 4, 1, 30, 2, 1
+    if args.merge:
+        return merged(args)
     if args.budget % args.check_every:
         ap.error("--budget must be a multiple of --check-every")
     if args.learners:
@@ -435,6 +512,7 @@ def main(argv=None) -> int:
           f"per tuned learner, budget {args.budget} trials, checkpoint every "
           f"{args.check_every} trials ({args.eval_strokes} evaluation strokes)\n")
     print(summarize(results, labels, best_of, args.budget, args.check_every, rng))
+    print("\n" + paired(results, labels, best_of, args.budget, args.check_every, rng))
     print("\ntuning (mean quality over the checkpoints, tuning robots): " + "; ".join(
         f"{lb.split(',')[0].split(' (')[0]}: " + ", ".join(
             f"{k} {np.mean(v):.2f}" for k, v in tuned[lb].items())
@@ -444,7 +522,8 @@ def main(argv=None) -> int:
                                           for lb, s in ends.items()))
     plot(results, labels, best_of, args.budget, args.check_every, args.figure, rng)
     if args.json:
-        args.json.write_text(json.dumps(results))
+        args.json.write_text(json.dumps({"results": results, "tuning": tuned,
+                                         "argv": sys.argv[1:]}))
     print(f"\nwall time {wall:.0f} s (grid {t_grid:.0f} s, tuning {t_tune:.0f} s); figure "
           f"{args.figure.relative_to(ROOT) if args.figure.is_relative_to(ROOT) else args.figure}")
     return 0

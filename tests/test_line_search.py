@@ -101,6 +101,29 @@ def test_strokes_reach_the_servo_box_s_corner_where_the_best_stroke_is():
     assert min(ls.best_y) > 1 - 1 / 180
 
 
+def test_at_a_servo_limit_a_gradient_pushing_past_it_still_gives_a_new_stroke():
+    """Clipping a step that leaves the box would stroke the incumbent again: the direction
+    loses the components pushing against the limits the incumbent sits on."""
+    from onearm.learner.explore import LINE_MARGIN
+
+    corner = [1 - LINE_MARGIN, LINE_MARGIN]
+    net, ls = start(corner)
+    ls.start(corner, -5.0, 2)
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        ls.propose(net, X, np.array([-1.0, 1.0]), rng)  # descent: further out of the box
+        assert np.max(np.abs(net.forward(X) - corner)) > ls.step / 4
+        ls.direction = None
+
+
+def test_the_gradient_fit_uses_the_exploration_strokes():
+    net, ls = start([0.5, 0.5])
+    pts = [np.array(p) for p in ([0.5, 0.5], [0.6, 0.5], [0.5, 0.6], [0.4, 0.45])]
+    ls.start(pts[0], bowl(pts[0]), 1, [(p, -float(p[0] + 2 * p[1])) for p in pts])
+    g = ls.gradient()
+    assert g is not None and np.allclose(g, [-1.0, -2.0], atol=1e-6)
+
+
 def test_state_round_trip_continues_identically():
     net, ls = start([0.3, 0.4])
     ls.generation(net.forward(X), bowl(net.forward(X)), np.zeros(2), net, X,

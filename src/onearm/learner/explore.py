@@ -60,19 +60,24 @@ class TrustRegion:
 
 
 
-def _explore(n: int, k: int, task: Task, trial, rng: np.random.Generator
+def _explore(n: int, k: int, task: Task, trial, rng: np.random.Generator,
+             seen: list[tuple[np.ndarray, float]] | None = None
              ) -> tuple[np.ndarray | None, float]:
     """``n`` exploration strokes spread over the servo box (a seeded Latin hypercube: each
     of the ``k`` servos' ranges cut into ``n`` strata, one stroke in each), then the
     ``RETEST`` best once more; each a counted trial, shown to the task. Returns the
-    outputs with the lowest mean loss, and that loss."""
+    outputs with the lowest mean loss, and that loss; every stroke's (outputs, loss) is
+    appended to ``seen`` when given."""
     strata = np.stack([rng.permutation(n) for _ in range(k)], axis=1)
     ys = EXPLORE_MARGIN + (1 - 2 * EXPLORE_MARGIN) * (strata + rng.uniform(size=(n, k))) / n
 
     def loss_of(y):
         outcome = trial(y)
         task.observe(y, outcome)
-        return task.loss(task.error(outcome))
+        loss = task.loss(task.error(outcome))
+        if seen is not None:
+            seen.append((y, loss))
+        return loss
 
     losses = [loss_of(y) for y in ys]
     ranked = [i for i in np.argsort(losses) if math.isfinite(losses[i])][:RETEST]
@@ -207,7 +212,7 @@ class LineSearch:
     search; after ``stall`` generations with no new incumbent the step starts over at
     ``step``, so a search stuck on a local optimum tries far strokes again."""
 
-    def __init__(self, step: float, spread: float = 1.0, remeasure: int = 5,
+    def __init__(self, step: float, spread: float = 0.3, remeasure: int = 5,
                  stall: int = 8):
         self.step0 = self.step = float(step)
         self.spread, self.remeasure, self.stall = float(spread), int(remeasure), int(stall)
@@ -217,16 +222,29 @@ class LineSearch:
         self.direction: list[float] | None = None  # the line being followed
         self.failures = 0  # strokes in a row that did not beat the incumbent
         self.since = 0  # generations since the last new incumbent
+        self.ys: list[list[float]] = []  # the last MEMORY strokes: outputs, measured loss
+        self.losses: list[float] = []
 
-    def start(self, y: np.ndarray, loss: float, n: int) -> None:
-        """The incumbent after exploration: its outputs and mean loss of ``n`` strokes."""
+    def start(self, y: np.ndarray, loss: float, n: int,
+              seen: list[tuple[np.ndarray, float]] = ()) -> None:
+        """The incumbent after exploration: its outputs and mean loss of ``n`` strokes;
+        ``seen``, the exploration's strokes (outputs, loss), for the gradient's fit."""
         self.best_y, self.best_loss, self.n = [float(v) for v in y], float(loss), int(n)
+        for yy, ll in seen:
+            if math.isfinite(ll):
+                self.ys.append([float(v) for v in yy])
+                self.losses.append(float(ll))
+        del self.ys[:-MEMORY], self.losses[:-MEMORY]
 
     def generation(self, y: np.ndarray, loss: float, grad_y: np.ndarray, net: Network,
                    x: float, rng: np.random.Generator) -> None:
         """After the generation's stroke ``y`` (measured loss ``loss``; ``grad_y`` is the
         response model's dL/dy): judge it and fit the network to the next stroke."""
         y = np.asarray(y, dtype=float)
+        if math.isfinite(loss):
+            self.ys.append(y.tolist())
+            self.losses.append(float(loss))
+            del self.ys[:-MEMORY], self.losses[:-MEMORY]
         again = self.best_y is not None and np.max(np.abs(y - self.best_y)) <= 1e-3
         if self.best_y is None or (not again and math.isfinite(loss)
                                    and loss < self.best_loss):
@@ -260,29 +278,70 @@ class LineSearch:
             self.failures = 0
         else:
             if self.direction is None:
+                local = self.gradient()
+                grad_y = grad_y if local is None else local
                 norm = float(np.linalg.norm(grad_y))
                 g = (-np.asarray(grad_y, dtype=float) / norm
                      if math.isfinite(norm) and norm > 0 else np.zeros(len(best)))
-                d = (0 if jump else g) + rng.standard_normal(len(g)) * self.spread
-                self.direction = (d / np.linalg.norm(d)).tolist()
+                self.direction = _into_box(best, (0 if jump else g), self.spread, rng)
             nxt = np.clip(best + self.step * np.asarray(self.direction),
                           LINE_MARGIN, 1 - LINE_MARGIN)
+            if np.max(np.abs(nxt - best)) < 0.25 * self.step:  # the line left the box
+                self.direction = _into_box(best, np.zeros(len(best)), 1.0, rng)
+                nxt = np.clip(best + self.step * np.asarray(self.direction),
+                              LINE_MARGIN, 1 - LINE_MARGIN)
         fit_outputs(net, x, nxt)
+
+    def gradient(self) -> np.ndarray | None:
+        """dL/dy at the incumbent from a linear fit of the measured loss of the strokes
+        made around it (Gaussian weights of radius twice the step, so the fit sees the
+        strokes the search is making); None while they do not span both directions."""
+        if len(self.ys) <= len(self.best_y):
+            return None
+        Y = np.asarray(self.ys) - np.asarray(self.best_y)
+        r = max(2 * self.step, 0.05)
+        w = np.exp(-np.sum(Y ** 2, axis=1) / (2 * r * r))
+        keep = w > 1e-3
+        if keep.sum() <= Y.shape[1]:
+            return None
+        X = np.hstack([np.ones((int(keep.sum()), 1)), Y[keep]]) * np.sqrt(w[keep])[:, None]
+        if np.linalg.svd(X[:, 1:], compute_uv=False)[-1] < 0.1 * r:
+            return None
+        coef = np.linalg.lstsq(X, np.asarray(self.losses)[keep] * np.sqrt(w[keep]),
+                               rcond=None)[0]
+        return coef[1:]
 
     def get_state(self) -> dict[str, Any]:
         return {"step": self.step, "n": self.n, "best_y": self.best_y,
                 "best_loss": self.best_loss if math.isfinite(self.best_loss) else None,
-                "direction": self.direction, "failures": self.failures, "since": self.since}
+                "direction": self.direction, "failures": self.failures, "since": self.since,
+                "ys": self.ys, "losses": self.losses}
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.step, self.n, self.best_y = float(state["step"]), int(state["n"]), state["best_y"]
         self.best_loss = math.inf if state["best_loss"] is None else float(state["best_loss"])
         self.direction = state.get("direction")
         self.failures, self.since = int(state.get("failures", 0)), int(state.get("since", 0))
+        self.ys = [list(map(float, v)) for v in state.get("ys", [])]
+        self.losses = [float(v) for v in state.get("losses", [])]
+
+
+def _into_box(y: np.ndarray, g: np.ndarray, spread: float, rng: np.random.Generator
+              ) -> list[float]:
+    """A unit direction: ``g`` plus Gaussian noise of ``spread``, without the components
+    that push against a servo limit ``y`` already sits on (a projected direction), so a
+    stroke clipped to the box is a new stroke."""
+    for _ in range(20):
+        d = np.asarray(g, dtype=float) + rng.standard_normal(len(y)) * spread
+        d[((y >= 1 - LINE_MARGIN - 1e-9) & (d > 0)) | ((y <= LINE_MARGIN + 1e-9) & (d < 0))] = 0
+        if np.linalg.norm(d) > 1e-9:
+            return (d / np.linalg.norm(d)).tolist()
+    return (-np.sign(np.asarray(y) - 0.5) / math.sqrt(len(y))).tolist()  # into the box
 
 
 GROW, SHRINK = 1.5, 1.5 ** -0.5
 MIN_STEP, MAX_STEP = 0.005, 0.5
+MEMORY = 16  # strokes the line search's own gradient fit remembers
 #: Line-search strokes stay this far (network units) inside the servo box: 0.18 degrees on
 #: 0..180, where a sigmoid output needs a pre-activation of about 6.9, which
 #: :func:`fit_outputs` reaches in a few steps.

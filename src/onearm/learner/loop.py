@@ -368,8 +368,9 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         return outcome
 
     t0 = time.perf_counter()
+    seen: list[tuple[np.ndarray, float]] = []  # the exploration's strokes and losses
     explore = lambda: _explore(config.explore_strokes, robot.n_servos, task,  # noqa: E731
-                               lambda yp: perform(yp, "explore"), rng)
+                               lambda yp: perform(yp, "explore"), rng, seen)
     if start == 1 and config.explore_strokes and not config.init_network:
         # the network starts from the best stroke found, fitted by backpropagation
         # (a given --init-network is the start instead)
@@ -382,7 +383,7 @@ def _loop(config: RunConfig, amap: AngleMap, robot: Robot, task: Task, log: RunL
         if best is not None:
             fit_outputs(net, x, best)
             if line is not None:  # generation 1 strokes the first candidate from it
-                line.start(best, best_loss, 2)
+                line.start(best, best_loss, 2, seen)
                 line.propose(net, x, np.zeros(robot.n_servos), rng)
     for g in range(start, config.max_generations + 1):
         if g > 1:
