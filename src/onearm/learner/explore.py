@@ -199,18 +199,21 @@ class LineSearch:
     generation's stroke, so every trial measures a new stroke.
 
     The next stroke is one ``step`` (network output units, fractions of each servo's
-    range) from the incumbent along a direction: the response model's descent direction
-    ``-dL/dy`` plus Gaussian noise of ``spread`` (relative to the gradient's unit length),
-    a random direction while the model cannot tell. Strokes are clipped to the servo box
-    (``LINE_MARGIN`` off its ends, where the sigmoids' outputs saturate), so a step past
-    an edge lands on it. A stroke better than the incumbent's mean becomes the incumbent,
+    range) from the incumbent along a direction: the descent direction ``-dL/dy`` of a
+    linear fit of the measured loss of the strokes around the incumbent (:meth:`gradient`;
+    the task's response model while that fit cannot tell, a random direction while
+    neither can) plus Gaussian noise of ``spread`` (relative to the gradient's unit
+    length), without the components that push against a servo limit the incumbent sits
+    on. Strokes are clipped to the servo box (``LINE_MARGIN`` inside it, where a sigmoid
+    output is still reachable), so a step past an edge lands on it. A stroke better than
+    the incumbent's mean becomes the incumbent,
     the step grows x ``GROW`` and the search goes on along the same line; a worse one
     shrinks the step x ``SHRINK`` and draws a new direction (a 1/5-like success rule: the
     step stays where about one stroke in four improves), within [``MIN_STEP``,
     ``MAX_STEP``]. After ``remeasure`` failures in a row the incumbent is made again and
     its loss becomes the mean of its measurements, so one lucky reading does not hold the
-    search; after ``stall`` generations with no new incumbent the step starts over at
-    ``step``, so a search stuck on a local optimum tries far strokes again."""
+    search; after ``stall`` generations with no new incumbent one far stroke
+    (``MAX_STEP``, a random direction) looks beyond a local optimum."""
 
     def __init__(self, step: float, spread: float = 0.3, remeasure: int = 5,
                  stall: int = 8):
