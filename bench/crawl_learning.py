@@ -387,10 +387,13 @@ def plot(results, labels, best_of, budget, check_every, path: Path, rng) -> None
     curves = fraction_curves(results, best_of)
     checks = np.arange(1, budget // check_every + 1) * check_every
     fig, ax = plt.subplots(figsize=(10.5, 5))
-    for label in labels:
+    colors = plt.cm.tab20(np.linspace(0, 1, 20))
+    for k, label in enumerate(labels):
         c = curves[label]
-        band = np.array([boot_median(c[:, k], rng, 500) for k in range(c.shape[1])])
-        (line,) = ax.plot(checks, band[:, 0], label=label, lw=2 if "onearm" in label else 1.2)
+        band = np.array([boot_median(c[:, j], rng, 500) for j in range(c.shape[1])])
+        ours = label.startswith("onearm")
+        (line,) = ax.plot(checks, band[:, 0], label=label, color=colors[(2 * k) % 20 + k // 10],
+                          lw=2.2 if ours else 1.2, ls="-" if ours else "--")
         ax.fill_between(checks, band[:, 1], band[:, 2], color=line.get_color(), alpha=0.15)
     ax.axhline(0.9, color="k", ls="--", lw=1, label="reliably good: 0.9 of the robot's best")
     ax.set_xlabel("trials (strokes the learner made, exploration and probes included)")
