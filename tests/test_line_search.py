@@ -130,7 +130,6 @@ def test_state_round_trip_continues_identically():
                   np.random.default_rng(3))
     other = LineSearch(0.2)
     other.set_state(json.loads(json.dumps(ls.get_state())))
-    other.step0 = ls.step0
     net2 = Network.from_dict(net.to_dict())
     for a, n in ((ls, net), (other, net2)):
         run(a, n, bowl, 5, np.random.default_rng(4))

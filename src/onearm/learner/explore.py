@@ -217,7 +217,7 @@ class LineSearch:
 
     def __init__(self, step: float, spread: float = 0.3, remeasure: int = 5,
                  stall: int = 8):
-        self.step0 = self.step = float(step)
+        self.step = float(step)
         self.spread, self.remeasure, self.stall = float(spread), int(remeasure), int(stall)
         self.best_loss = math.inf  # mean of the incumbent's measurements, loss units
         self.best_y: list[float] | None = None
