@@ -151,9 +151,10 @@ GEOMETRY: dict[str, Param] = {
                      "shoulder axis, forward of the chassis centre (the plate reaches 0.08)"),
     "arm_y_m": Param(-0.03, "m", (-0.05, 0.05), _FIXED, (-0.05, 0.05),
                      "shoulder axis, left of the centre line (negative: right)"),
-    "arm_yaw_deg": Param(0.0, "deg", (-60.0, 60.0), _FIXED, (-60.0, 60.0),
+    "arm_yaw_deg": Param(-15.0, "deg", (-60.0, 60.0), _FIXED, (-60.0, 60.0),
                          "the arm's plane of motion turned about the vertical (positive: "
-                         "the tip swings to the left of straight ahead)"),
+                         "the tip swings to the left of straight ahead; the default build "
+                         "has it 15 deg to the right, so its strokes turn it clockwise)"),
     "upper_arm_m": Param(0.07, "m", (0.03, 0.15), _FIXED, (0.03, 0.15),
                          "shoulder axis to elbow axis"),
     "forearm_m": Param(0.08, "m", (0.03, 0.15), _FIXED, (0.03, 0.15),
