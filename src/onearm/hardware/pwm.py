@@ -30,6 +30,10 @@ from onearm.servo_spec import FRAME_S
 
 PERIOD_NS = round(FRAME_S * 1e9)  #: servo frame, ns (50 Hz)
 
+#: The BCM GPIO of each kernel PWM channel that ``dtoverlay=pwm-2chan`` makes on a Pi 3:
+#: channel 0 is GPIO18 (header pin 12), channel 1 is GPIO19 (pin 35).
+PWM_2CHAN_BCM = (18, 19)
+
 
 @runtime_checkable
 class PWMOutput(Protocol):

@@ -30,6 +30,7 @@ from typing import Any
 
 from onearm.config import load_toml
 from onearm.errors import BadInput
+from onearm.hardware.pwm import PWM_2CHAN_BCM
 from onearm.hardware.servo import ServoConfig
 from onearm.robots.stroke import StrokeTiming
 from onearm.sensing.mpu6050_spec import ACCEL_RANGES_G, ADDRESSES, GYRO_RANGES_DPS
@@ -60,7 +61,7 @@ class PwmConfig:
     bus: int = 1
     address: int = 0x40
     freq_hz: float = 50.0
-    pins: tuple[int, ...] = (18, 19)
+    pins: tuple[int, ...] = PWM_2CHAN_BCM
 
 
 @dataclass(frozen=True)
