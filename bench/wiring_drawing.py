@@ -181,7 +181,7 @@ def draw(wires: list[Wire], out: Path, title: str) -> None:
     # the Pi: board, header pads (numbered), a label on every used pin
     box(-7.0, -21.6, 8.0, 1.9, "#dcefdc", ec="#3f7f3f")
     ax.text(-6.6, 1.2, "Raspberry Pi 3 Model B", fontsize=fs + 1.5, weight="bold", va="center")
-    ax.text(0.5, -20.2, "the 40-pin header from above: physical pin numbers,\nBCM names; "
+    ax.text(0.5, -20.35, "the 40-pin header from above: physical pin numbers,\nBCM names; "
             "pin 1 is at the end away from the USB ports", fontsize=fs - 2, ha="center",
             va="top", color="0.25")
     for pin in range(1, 41):
@@ -224,20 +224,25 @@ def draw(wires: list[Wire], out: Path, title: str) -> None:
     jumper = next(w for w in wires if w.part == MPU and w.to_part == MPU)
     xa, xb = x_pin[jumper.terminal], x_pin[jumper.to_terminal]
     wire([(xa, 4.55), (xa, 5.05), (xb, 5.05), (xb, 4.55)], "white", lw=1.6, z=5)
-    ax.text((xa + xb) / 2, 5.25, f"{jumper.terminal} to {jumper.to_terminal}: "
+    ax.text(-17.0, 5.25, f"{jumper.terminal} to {jumper.to_terminal}: "
             f"I2C address {'0x68' if jumper.to_terminal == 'GND' else '0x69'}",
             ha="center", va="bottom", color="white", fontsize=fs - 1.5)
     for w in wires:
         if w.part == MPU and w.to_part == PI:
-            wire(_route_to_pad((x_pin[w.terminal], 3.0), w.to_terminal, -1, -20.3), w.colour)
+            wire(_route_to_pad((x_pin[w.terminal], 3.0), w.to_terminal, -1, -19.8), w.colour)
 
-    # the servos: shoulder on the right, elbow on the left, each at its signal pin's height
+    # the servos: each on the side of its signal pin's row (the other side if both pins
+    # are in one row), at the pin's height and below the MPU6050's wires
     y_plus, y_minus = -23.0, -28.0
-    lanes = iter((-20.3, -20.75))
+    lanes = iter((-19.8, -20.1))
     plus_x, minus_x = [], []
-    for k, (name, side) in enumerate(zip(SERVO_PARTS, (1, -1))):
+    sides = [1 if pad_xy(to_pi[(n, "signal")])[0] else -1 for n in SERVO_PARTS]
+    if sides[0] == sides[1]:
+        sides[1] = -sides[0]
+    y_mpu = min(pad_xy(w.to_terminal)[1] for w in wires if w.part == MPU and w.to_part == PI)
+    for k, (name, side) in enumerate(zip(SERVO_PARTS, sides)):
         pin = to_pi[(name, "signal")]
-        y = pad_xy(pin)[1]
+        y = min(pad_xy(pin)[1], y_mpu - 3.0) if side < 0 else pad_xy(pin)[1]
         xc = side * 13.0 + (1 if side > 0 else 0)  # the connector's face toward the Pi
         body = (xc + side * 1.0, xc + side * 6.6)
         box(min(body), y - 2.2, max(body), y + 1.2, "#3a6ea5", ec="#173355")

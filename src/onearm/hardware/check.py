@@ -101,5 +101,5 @@ def _check_sensor(open_bus, i2c_bus: int, address: int) -> list[Finding]:
                         f"set address = {other:#04x} in the [imu] table of the config, or "
                         f"tie AD0 {'low' if other == 0x69 else 'high'}")]
     return [Finding("no MPU6050 answers at 0x68 or 0x69",
-                    "check the wiring: VCC to 3.3 V (pin 1), GND (pin 6), SDA to pin 3, "
-                    "SCL to pin 5; then i2cdetect -y 1 should show 68")]
+                    "check the wiring (docs/robot.md): VCC to 3.3 V (pin 17 or 1), GND (pin 9), "
+                    "SDA to pin 3, SCL to pin 5; then i2cdetect -y 1 should show 68")]
