@@ -153,6 +153,8 @@ def _route_to_pad(start, pin: int, side: int, lane: float):
 
 
 def draw(wires: list[Wire], out: Path, title: str) -> None:
+    """Draw ``wires`` (a :func:`netlist`) to the PNG ``out``: the header's pads numbered,
+    every used pin named, each wire in its colour from terminal to pin."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
