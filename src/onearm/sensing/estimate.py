@@ -53,22 +53,28 @@ class Estimate:
 
 
 def _rotations(gyro_rads: np.ndarray, dt: float) -> np.ndarray:
-    """R[k] maps sensor frame at sample k to the frame at sample 0 (gyro bias-free)."""
+    """R[k] maps sensor frame at sample k to the frame at sample 0 (gyro bias-free).
+
+    Each sample's increment is the exponential map (Rodrigues) of the midpoint rate times
+    ``dt``, computed for all samples at once; only the running product is a loop."""
     n = len(gyro_rads)
     R = np.empty((n, 3, 3))
     R[0] = np.eye(3)
-    # midpoint rate between samples, exponential map (Rodrigues)
-    w_mid = 0.5 * (gyro_rads[1:] + gyro_rads[:-1]) * dt
-    th = np.linalg.norm(w_mid, axis=1)
+    if n < 2:
+        return R
+    w = 0.5 * (gyro_rads[1:] + gyro_rads[:-1]) * dt  # rad turned between samples
+    th = np.linalg.norm(w, axis=1)
+    K = np.zeros((n - 1, 3, 3))  # cross-product matrices of w
+    K[:, 0, 1], K[:, 0, 2] = -w[:, 2], w[:, 1]
+    K[:, 1, 0], K[:, 1, 2] = w[:, 2], -w[:, 0]
+    K[:, 2, 0], K[:, 2, 1] = -w[:, 1], w[:, 0]
+    small = th < 1e-12
+    t = np.where(small, 1.0, th)
+    dR = (np.eye(3) + (np.sin(t) / t)[:, None, None] * K
+          + ((1 - np.cos(t)) / t**2)[:, None, None] * (K @ K))
+    dR[small] = np.eye(3) + K[small]  # first order where the angle vanishes
     for k in range(1, n):
-        w = w_mid[k - 1]
-        t = th[k - 1]
-        K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-        if t < 1e-12:
-            dR = np.eye(3) + K
-        else:
-            dR = np.eye(3) + np.sin(t) / t * K + (1 - np.cos(t)) / t**2 * (K @ K)
-        R[k] = R[k - 1] @ dR
+        np.matmul(R[k - 1], dR[k - 1], out=R[k])
     return R
 
 

@@ -129,6 +129,23 @@ def _yaw(q) -> float:
 
 
 
+def _rot_vec_quat(v: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` (n, 3) rotated by the unit quaternions ``q`` (n, 4, wxyz): MuJoCo's
+    ``mju_rotVecQuat`` for many rows at once, its arithmetic in its order (so the results
+    are the same to the bit), the identity quaternion copying the vector as it does."""
+    w, x, y, z = q.T
+    a, b, c = v.T
+    t0 = w * a + y * c - z * b
+    t1 = w * b + z * a - x * c
+    t2 = w * c + x * b - y * a
+    out = np.stack((a + 2 * (y * t2 - z * t1), b + 2 * (z * t0 - x * t2),
+                    c + 2 * (x * t1 - y * t0)), axis=1)
+    ident = (w == 1) & (x == 0) & (y == 0) & (z == 0)
+    if ident.any():
+        out[ident] = v[ident]
+    return out
+
+
 class SimPhysics:
     """The MuJoCo robot driven by servo targets; raw IMU values out (see module doc).
 
@@ -192,7 +209,18 @@ class SimPhysics:
         self._fv = int(m.jnt_dofadr[jnt])
         self._gravity_f = tuple(float(g) for g in m.opt.gravity)
         self._site_r_f = tuple(float(c) for c in self._site_r)
-        self._rot_in, self._rot_out, self._conj = np.empty(3), np.empty(3), np.empty(4)
+        self._site_r_row = np.asarray(self._site_r_f)
+        self._gravity_row = np.asarray(self._gravity_f)
+        self._pending: list[tuple[float, ...]] = []  # sample_imu's states, not yet read
+        self._ready: list[tuple[np.ndarray, np.ndarray]] = []  # read, not yet taken
+        # views into self.data (its buffers never move), so the per-step code does not
+        # build new arrays
+        d = self.data
+        self._opt = m.opt
+        self._qpos, self._ctrl = d.qpos, d.ctrl
+        self._tip_xpos = d.geom_xpos[tip_geom]
+        self._quat_view = d.qpos[self._fq + 3:self._fq + 7]
+        self._vel_view = d.qvel[self._fv:self._fv + 6]
         self._interval = None
         self.ticks, self._align = 0, 0
         self.home_deg = np.zeros(2)
@@ -219,6 +247,7 @@ class SimPhysics:
         spec = self._spec()
         s = np.empty(mj.mj_stateSize(self.model, spec))
         mj.mj_getState(self.model, self.data, s, spec)
+        self._flush_imu()  # the IMU's interval up to date
         return {"mj_state": s.tolist(), "targets_deg": self.targets_deg.tolist(),
                 "imu_prev": list(self._prev_quat) + list(self._prev_vel),
                 "imu_interval": None if self._interval is None
@@ -265,18 +294,6 @@ class SimPhysics:
         q = self.data.qpos
         return np.rad2deg(q[self._qadr] + q[self._play]) + SERVO_OFFSET_DEG
 
-    def _servo_control(self) -> None:
-        """The SG90's deadband: within +-half the deadband of the target the controller
-        gives no drive (its set-point is the shaft's own angle, so the drive voltage
-        (R/K) kp (set-point - angle) is zero and the shorted motor brakes); outside it the
-        set-point is the target (see the dcmotor in assets/onearm.xml)."""
-        d = self.data
-        q, ctrl = d.qpos, d.ctrl
-        for i in range(2):
-            a = q[self._qadr_f[i]]
-            t = self._target_rad[i]
-            ctrl[self._act_f[i]] = a if abs(t - a) <= self._db_half else t
-
     # -- stepping ---------------------------------------------------------------------
     def align(self) -> None:
         """Start coarse steps (:meth:`advance`) on whole multiples of ``air_ticks`` from now."""
@@ -290,29 +307,46 @@ class SimPhysics:
         since :meth:`align` is a multiple of ``air_ticks``; ``record`` is then called for
         each tick the step covered, after it (so a caller that reads the IMU only every
         ``air_ticks`` ticks from its ``align`` sees the same intervals)."""
-        mj, m, d = self._mj, self.model, self.data
+        # the hot loop of the simulator, locals only. Before every step, the SG90's
+        # deadband: within +-half the deadband of the target the controller gives no drive
+        # (its set-point is the shaft's own angle, so the drive voltage (R/K) kp
+        # (set-point - angle) is zero and the shorted motor brakes); outside it the
+        # set-point is the target (see the dcmotor in assets/onearm.xml)
+        step, m, d, opt = self._mj.mj_step, self.model, self.data, self._opt
         n = max(0, int(round(duration_s / self.dt)))
         air = self.air_ticks if coarse else 1
-        big_dt, tip, zc = air * self.dt, self._tip_geom, self._tip_clear_z
+        dt, big_dt, zc = self.dt, air * self.dt, self._tip_clear_z
+        q, ctrl, tip, h = self._qpos, self._ctrl, self._tip_xpos, self._db_half
+        (qa, qb), (ca, cb) = self._qadr_f, self._act_f
+        ticks, align = self.ticks, self._align
         k = 0
-        while k < n:
-            self._servo_control()
-            if self._interval is None:
-                self._mark()
-            if (air > 1 and n - k >= air and (self.ticks - self._align) % air == 0
-                    and d.geom_xpos[tip, 2] > zc):
-                m.opt.timestep = big_dt
-                mj.mj_step(m, d)
-                m.opt.timestep = self.dt
-                covered = air
-            else:
-                mj.mj_step(m, d)
-                covered = 1
-            for _ in range(covered):
-                self.ticks += 1
-                if record is not None:
+        try:
+            while k < n:
+                ta, tb = self._target_rad
+                a, b = q[qa], q[qb]
+                ctrl[ca] = a if abs(ta - a) <= h else ta
+                ctrl[cb] = b if abs(tb - b) <= h else tb
+                if self._interval is None and not self._pending:
+                    self._mark()
+                if air > 1 and n - k >= air and (ticks - align) % air == 0 and tip[2] > zc:
+                    opt.timestep = big_dt
+                    step(m, d)
+                    opt.timestep = dt
+                    covered = air
+                else:
+                    step(m, d)
+                    covered = 1
+                if record is None:
+                    ticks += covered
+                    k += covered
+                    continue
+                for _ in range(covered):
+                    ticks += 1
+                    self.ticks = ticks
                     record(k)
-                k += 1
+                    k += 1
+        finally:
+            self.ticks = ticks
         return n
 
     def _mark(self, reset: bool = False) -> None:
@@ -320,29 +354,69 @@ class SimPhysics:
         read_imu after a reset)."""
         if reset:
             self.ticks, self._align, self._interval = 0, 0, None
-        d = self.data
-        self._prev_quat = d.qpos[self._fq + 3:self._fq + 7].tolist()
-        self._prev_vel = d.qvel[self._fv:self._fv + 6].tolist()
-        self._prev_t = float(d.time)
+            self._pending, self._ready = [], []
+        self._prev_quat = self._quat_view.tolist()
+        self._prev_vel = self._vel_view.tolist()
+        self._prev_t = float(self.data.time)
 
-    def _site_velocity(self, quat, vel) -> tuple[float, float, float]:
-        """World velocity of the IMU site for a free-joint state (quat wxyz, an array;
-        vel = world linear velocity of the chassis origin, then angular velocity in the
-        chassis frame, MuJoCo's free-joint convention). It runs every IMU sample: no
-        new arrays."""
+    def _site_velocities(self, quat: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """World velocities (n, 3) of the IMU site for free-joint states (quat (n, 4) wxyz;
+        vel (n, 6): world linear velocity of the chassis origin, then angular velocity in
+        the chassis frame, MuJoCo's free-joint convention)."""
         rx, ry, rz = self._site_r_f
-        wx, wy, wz = vel[3:6]
-        u = self._rot_in  # w x r, chassis frame
-        u[0], u[1], u[2] = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx
-        out = self._rot_out
-        self._mj.mju_rotVecQuat(out, u, quat)
-        return vel[0] + out[0], vel[1] + out[1], vel[2] + out[2]
+        wx, wy, wz = vel[:, 3], vel[:, 4], vel[:, 5]
+        u = np.stack((wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx), axis=1)
+        return vel[:, :3] + _rot_vec_quat(u, quat)  # w x r, chassis frame, to world
+
+    def sample_imu(self) -> None:
+        """Take an IMU sample now: remember the time and the chassis state;
+        :meth:`imu_samples` turns the samples taken into readings (the per-tick part of
+        :meth:`read_imu`, kept small)."""
+        self._pending.append((self.data.time, *self._quat_view.tolist(),
+                              *self._vel_view.tolist()))
+
+    def _flush_imu(self) -> None:
+        """Readings of the samples taken (see :meth:`read_imu`), for :meth:`imu_samples`."""
+        if not self._pending:
+            return
+        raw = np.array(self._pending)
+        self._pending = []
+        t1, quat, vel = raw[:, 0], raw[:, 1:5], raw[:, 5:11]
+        v1 = self._site_velocities(quat, vel)
+        if self._interval is None:
+            v_prev = self._site_velocities(np.asarray([self._prev_quat]),
+                                           np.asarray([self._prev_vel]))[0]
+            t_prev = self._prev_t
+        else:
+            t_prev, v_prev = self._interval
+        self._interval = (float(t1[-1]), tuple(v1[-1].tolist()))
+        t0 = np.concatenate(([t_prev], t1[:-1]))
+        v0 = np.vstack((np.asarray(v_prev, dtype=float), v1[:-1]))
+        h = np.maximum(t1 - t0, 1e-12)[:, None]
+        f = (v1 - v0) / h - self._gravity_row  # specific force, world frame
+        f_body = _rot_vec_quat(f, quat * np.array([1.0, -1.0, -1.0, -1.0]))
+        w_body = vel[:, 3:6].copy()
+        if self._site_rotated:
+            f_body, w_body = f_body @ self._site_R, w_body @ self._site_R
+        self._ready.append((f_body, w_body))
+
+    def imu_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The readings (as :meth:`read_imu` gives them, rows in order: specific force
+        m/s^2 and rate rad/s, (n, 3) each) of the samples taken by :meth:`sample_imu`
+        since the last call."""
+        self._flush_imu()
+        if not self._ready:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        ready, self._ready = self._ready, []
+        if len(ready) == 1:
+            return ready[0]
+        return np.concatenate([f for f, _ in ready]), np.concatenate([w for _, w in ready])
 
     def read_imu(self) -> tuple[np.ndarray, np.ndarray]:
-        """True specific force (m/s^2) and angular velocity (rad/s) at the IMU site.
+        """True specific force (m/s^2) and angular velocity (rad/s) at the IMU site, now.
 
         Both are those of the motion the integrator actually produced: specific force =
-        the site's velocity change since the previous call (or over the last physics
+        the site's velocity change since the previous sample (or over the last physics
         step, the first time after a reset or set_state) / that interval - gravity, in
         the site frame; rate = the chassis angular velocity now. Read every physics step
         it is the step's mean acceleration; read at a sample rate coarser than the step
@@ -354,31 +428,11 @@ class SimPhysics:
         (its implicit actuator/joint damping couples into the chassis): at the
         off-centre site their double integral missed the chassis motion by ~0.7 cm per
         good stroke (docs/simulator.md). A real accelerometer measures the motion that
-        happens, so this one does too."""
-        d = self.data
-        quat = d.qpos[self._fq + 3:self._fq + 7]
-        vel = d.qvel[self._fv:self._fv + 6].tolist()
-        v1 = self._site_velocity(quat, vel)
-        t1 = float(d.time)
-        if self._interval is None:
-            v0 = self._site_velocity(np.asarray(self._prev_quat, dtype=float), self._prev_vel)
-            t0 = self._prev_t
-        else:
-            t0, v0 = self._interval
-        self._interval = (t1, v1)
-        h = max(t1 - t0, 1e-12)
-        gx, gy, gz = self._gravity_f
-        f = self._rot_in
-        f[0], f[1], f[2] = ((v1[0] - v0[0]) / h - gx, (v1[1] - v0[1]) / h - gy,
-                            (v1[2] - v0[2]) / h - gz)
-        conj = self._conj
-        self._mj.mju_negQuat(conj, quat)
-        f_body = np.empty(3)
-        self._mj.mju_rotVecQuat(f_body, f, conj)
-        w_body = np.array(vel[3:6])
-        if self._site_rotated:
-            return self._site_R.T @ f_body, self._site_R.T @ w_body
-        return f_body, w_body
+        happens, so this one does too. The same as :meth:`sample_imu` then the last row
+        of :meth:`imu_samples`."""
+        self.sample_imu()
+        f, w = self.imu_samples()
+        return f[-1], w[-1]
 
     # -- poses ------------------------------------------------------------------------
     def chassis_pose(self) -> tuple[float, float, float]:

@@ -176,28 +176,28 @@ class _SimBody:
         self.tr_every = max(1, int(round(1.0 / (TRACE_HZ * ph.dt))))
         # coarse steps in the air only where no IMU sample or trace row falls inside one
         self.coarse = self.every % ph.air_ticks == 0 and self.tr_every % ph.air_ticks == 0
-        self.acc: list[np.ndarray] = []
-        self.gyr: list[np.ndarray] = []
         self.a_meas: list[np.ndarray] = []
         self.g_meas: list[np.ndarray] = []
         self.tr: dict[str, list] = {k: [] for k in (
             "time_s", "x_m", "y_m", "z_m", "yaw_deg", "pitch_deg", "shoulder_deg",
             "elbow_deg", "shoulder_xyz_m", "elbow_xyz_m", "tip_xyz_m", "tip_contact", "phase")}
         self.steps, self.phase, self.t0 = 0, "rest", 0.0
+        self._sample, self._trace = ph.sample_imu, robot.trace
 
     def begin(self) -> None:
+        self.ph.imu_samples()  # samples an earlier stroke took and did not read are not ours
         self.ph.align()
         self.ph.set_targets_deg(self.ph.home_deg)
         self.command = np.asarray(self.ph.home_deg, dtype=float)
         self.t0 = float(self.ph.data.time)
 
     def _rec(self, k) -> None:
-        self.steps += 1
-        if self.steps % self.every == 0:
-            a, g = self.ph.read_imu()
-            self.acc.append(a)
-            self.gyr.append(g)
-        if self.robot.trace and self.steps % self.tr_every == 0:
+        """After every physics tick: the IMU every ``every`` ticks, the trace every
+        ``tr_every``, the robot's ``on_step``."""
+        self.steps = steps = self.steps + 1
+        if steps % self.every == 0:
+            self._sample()
+        if self._trace and steps % self.tr_every == 0:
             self.robot._trace_row(self.tr, self.t0, self.phase)
         if self.robot.on_step is not None:
             self.robot.on_step()
@@ -217,12 +217,11 @@ class _SimBody:
             self.ph.advance(duration_s - len(poses) * gaits.FRAME_S, self._rec, self.coarse)
 
     def record(self) -> tuple[np.ndarray, np.ndarray]:
-        done = sum(len(x) for x in self.a_meas)
-        if len(self.acc) > done:  # measure only the new samples: the noise draws in order
+        acc, gyr = self.ph.imu_samples()  # measure only the new samples: noise in order
+        if len(acc):
             r = self.robot  # the variant's IMU scale and bias, then the chip's model
-            am, gm = r.imu.measure(
-                np.reshape(self.acc[done:], (-1, 3)) * r._acc_scale + r._acc_bias,
-                np.reshape(self.gyr[done:], (-1, 3)) * r._gyr_scale + r._gyr_bias)
+            am, gm = r.imu.measure(acc * r._acc_scale + r._acc_bias,
+                                   gyr * r._gyr_scale + r._gyr_bias)
             self.a_meas.append(am)
             self.g_meas.append(gm)
         if not self.a_meas:
