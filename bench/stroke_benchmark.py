@@ -254,20 +254,9 @@ def job(a: dict) -> dict:
 
 def run_all(jobs: list[dict], args) -> list[dict]:
     """Every job's result in the order of ``jobs``: local processes, or Ray tasks."""
-    if args.ray:
-        from onearm.cli.sweep import _connect_ray
-        from onearm.errors import require
+    from parallel import run_jobs
 
-        os.environ["PYTHONPATH"] = os.pathsep.join(  # a local cluster's workers find bench/
-            [str(ROOT / "src"), BENCH] + [p for p in [os.environ.get("PYTHONPATH")] if p])
-        _connect_ray(args.ray)
-        ray = require("ray", "ray")
-        remote = ray.remote(job)
-        return ray.get([remote.remote(j) for j in jobs])
-    if args.workers <= 1:
-        return [job(j) for j in jobs]
-    with ProcessPoolExecutor(args.workers) as pool:
-        return list(pool.map(job, jobs, chunksize=1))
+    return run_jobs(job, jobs, args.workers, args.ray)
 
 
 # -- statistics --------------------------------------------------------------------------
