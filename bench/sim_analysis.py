@@ -1,12 +1,39 @@
 """Analysis of the simulator that only the benchmarks need: the exhaustive stroke grid
 (the best stroke a robot can make, by its ground truth) and the estimator's errors against
-that truth. Run from bench/ scripts (``from sim_analysis import grid_search``)."""
+that truth. Run from bench/ scripts (``from sim_analysis import stroke_grid``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from onearm.robots.sim.robot import SimRobot
+
+
+def stroke_grid(params=None, step_deg: float = 15.0, timestep_s: float | None = None,
+                repeats: int = 1, seed: int = 0) -> list[tuple[float, float, list]]:
+    """Every stroke of a grid over both servo ranges (ends included, ``step_deg`` apart),
+    each from the settled home pose at the origin (a fresh state, so nothing depends on
+    the order of the grid), on the robot ``params`` (default nominal) at the physics step
+    ``timestep_s`` (default the model's). Returns (shoulder deg, elbow deg, the
+    ``repeats`` consecutive Outcomes of that stroke), shoulder-major; ``seed`` seeds the
+    IMU's noise."""
+    robot = SimRobot(seed=seed, trace=False, params=params, timestep_s=timestep_s)
+    lo, hi = robot.limits_deg[:, 0], robot.limits_deg[:, 1]
+    cmds = [(float(s), float(e)) for s in np.arange(lo[0], hi[0] + 1e-9, step_deg)
+            for e in np.arange(lo[1], hi[1] + 1e-9, step_deg)]
+    return [(s, e, outs) for (s, e), outs in zip(cmds, from_home(robot, cmds, repeats))]
+
+
+def from_home(robot: SimRobot, commands, repeats: int = 1) -> list[list]:
+    """Each stroke of ``commands`` ((shoulder, elbow) deg) ``repeats`` times in a row, from
+    the pose ``robot`` is in now (for a new SimRobot: settled at home, at the origin) every
+    time: per command, the list of its Outcomes."""
+    start = robot.get_state()
+    rows = []
+    for cmd in commands:
+        robot.set_state(start)
+        rows.append([robot.perform(cmd) for _ in range(repeats)])
+    return rows
 
 
 def grid_search(step_deg: float = 5.0, max_abs_dheading_deg: float = 5.0, repeats: int = 1,
@@ -19,18 +46,11 @@ def grid_search(step_deg: float = 5.0, max_abs_dheading_deg: float = 5.0, repeat
     (others follow): shoulder_deg, elbow_deg, dx_cm, dy_cm, dheading_deg (true values,
     mean over ``repeats`` consecutive strokes).
     """
-    robot = SimRobot(seed=seed, trace=False)
-    start = robot.get_state()
-    lo, hi = robot.limits_deg[:, 0], robot.limits_deg[:, 1]
-    rows = []
-    for s in np.arange(lo[0], hi[0] + 1e-9, step_deg):
-        for e in np.arange(lo[1], hi[1] + 1e-9, step_deg):
-            robot.set_state(start)
-            outs = [robot.perform([s, e]) for _ in range(repeats)]
-            rows.append({"shoulder_deg": float(s), "elbow_deg": float(e),
-                         "dx_cm": float(np.mean([o.true_dx_cm for o in outs])),
-                         "dy_cm": float(np.mean([o.true_dy_cm for o in outs])),
-                         "dheading_deg": float(np.mean([o.true_dheading_deg for o in outs]))})
+    rows = [{"shoulder_deg": s, "elbow_deg": e,
+             "dx_cm": float(np.mean([o.true_dx_cm for o in outs])),
+             "dy_cm": float(np.mean([o.true_dy_cm for o in outs])),
+             "dheading_deg": float(np.mean([o.true_dheading_deg for o in outs]))}
+            for s, e, outs in stroke_grid(None, step_deg, repeats=repeats, seed=seed)]
     ok = [r for r in rows if abs(r["dheading_deg"]) <= max_abs_dheading_deg]
     bad = [r for r in rows if abs(r["dheading_deg"]) > max_abs_dheading_deg]
     return sorted(ok, key=lambda r: -r["dx_cm"]) + sorted(bad, key=lambda r: -r["dx_cm"])

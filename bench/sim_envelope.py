@@ -21,18 +21,12 @@ import numpy as np
 def grid(job) -> np.ndarray:
     """Rows (shoulder, elbow, true dx cm, true dheading deg) of one robot's grid."""
     variant, step_deg, config = job
-    from onearm.robots.sim.params import load_robot_config
-    from onearm.robots.sim.robot import SimRobot
+    from sim_analysis import stroke_grid
 
-    robot = SimRobot(seed=0, trace=False, params=load_robot_config(config, variant))
-    start = robot.get_state()
-    lo, hi = robot.limits_deg[:, 0], robot.limits_deg[:, 1]
-    rows = []
-    for s in np.arange(lo[0], hi[0] + 1e-9, step_deg):
-        for e in np.arange(lo[1], hi[1] + 1e-9, step_deg):
-            robot.set_state(start)
-            o = robot.perform([s, e])
-            rows.append((s, e, o.true_dx_cm, o.true_dheading_deg))
+    from onearm.robots.sim.params import load_robot_config
+
+    rows = [(s, e, o.true_dx_cm, o.true_dheading_deg)
+            for s, e, (o,) in stroke_grid(load_robot_config(config, variant), step_deg)]
     return np.array(rows)
 
 
