@@ -23,8 +23,10 @@ hardly moving) with how many of them are so sensitive.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -101,12 +103,14 @@ def sensitivity(fails: dict[int, tuple[np.ndarray, np.ndarray]], args) -> None:
     print("\nThe failing strokes under tiny perturbations at the model's step ("
           + "; ".join(name for name, _, _ in PERTURBATIONS) + "); sensitive = some "
           "perturbation changes dx or heading by more than the tolerance:\n")
-    print("| class of stroke | failing | of those sensitive | dx change at half the step, "
-          "median cm | largest dx change under a perturbation, median cm |")
-    print("|---|---:|---:|---:|---:|")
+    print("| class of stroke | failing | of those sensitive | dx change at half the step "
+          "no larger than under a perturbation | dx change at half the step, median cm | "
+          "largest dx change under a perturbation, median cm |")
+    print("|---|---:|---:|---:|---:|---:|")
     for cls in sorted({r[0] for r in rows}) + ["all"]:
         rs = [r for r in rows if cls in ("all", r[0])]
         print(f"| {cls} | {len(rs)} | {sum(r[1] for r in rs)} | "
+              f"{sum(r[2] <= r[3] for r in rs)} | "
               f"{np.median([r[2] for r in rs]):.3f} | {np.median([r[3] for r in rs]):.3f} |")
 
 
@@ -119,6 +123,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--ray", metavar="ADDRESS", help="run the grids as Ray tasks (auto, "
                     "local, HOST:PORT), as onearm sweep --ray")
+    ap.add_argument("--save", type=Path, help="write the failing strokes here (JSON: robot, "
+                    "shoulder, elbow, dx and heading at the step and at half of it)")
     args = ap.parse_args()
     dt = SimPhysics().dt
     robots = list(range(args.variants + 1))
@@ -152,6 +158,9 @@ def main() -> int:
     n = len(robots) * len(done[tasks[0]][0])
     print(f"\n{n_failing} of {n} strokes fail. CPU per stroke: {1e3 * cpu[dt] / n:.1f} ms at "
           f"the model's step, {1e3 * cpu[dt / 2] / n:.1f} ms at half of it.")
+    if args.save:
+        args.save.write_text(json.dumps([[v, *a[i].tolist(), *b[i, 2:].tolist()]
+                                         for v, (a, b) in fails.items() for i in range(len(a))]))
     if n_failing:
         sensitivity(fails, args)
     ph = SimPhysics()
