@@ -36,7 +36,30 @@ SETTINGS: dict[str, tuple[float, int, dict]] = {
     "tip solref 3 ms (stiffer)": (1e-3, 2, {"tip_solref": 0.003}),
     "tip solref 12 ms (softer)": (1e-3, 2, {"tip_solref": 0.012}),
     "tip solimp 0.95 0.99 0.001 (harder)": (1e-3, 2, {"tip_solimp": (0.95, 0.99, 0.001)}),
+    "implicitfast 0.5 ms while the tip is near the floor, RK4 2 ms in the air":
+        (5e-4, 4, {"integrator": 3, "air_integrator": 1}),
+    "RK4 0.5 ms while the tip is within 3 mm of the floor, 2 ms in the air":
+        (5e-4, 4, {"clearance_m": 0.003}),
 }
+
+
+class _AirIntegrator:
+    """MuJoCo's functions, with ``mj_step`` switching to ``integrator`` for the coarse
+    steps the robot takes in the air (a probe: the model has one integrator)."""
+
+    def __init__(self, mj, fine_dt: float, integrator: int):
+        self._mj, self._dt, self._air = mj, fine_dt, integrator
+
+    def __getattr__(self, name):
+        return getattr(self._mj, name)
+
+    def mj_step(self, m, d):
+        if m.opt.timestep > 1.5 * self._dt:
+            fine, m.opt.integrator = m.opt.integrator, self._air
+            self._mj.mj_step(m, d)
+            m.opt.integrator = fine
+        else:
+            self._mj.mj_step(m, d)
 
 
 def _robot(variant: int, timestep_s: float, air_ticks: int, changes: dict):
@@ -52,6 +75,10 @@ def _robot(variant: int, timestep_s: float, air_ticks: int, changes: dict):
             m.geom_solref[m.geom("tip").id, 0] = v
         elif k == "tip_solimp":
             m.geom_solimp[m.geom("tip").id, :3] = v
+        elif k == "air_integrator":
+            ph._mj = _AirIntegrator(ph._mj, ph.dt, v)
+        elif k == "clearance_m":
+            ph._tip_clear_z = float(m.geom_size[m.geom("tip").id, 0]) + v
         else:
             setattr(m.opt, k, v)
     ph.reset()
