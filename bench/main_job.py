@@ -16,7 +16,6 @@ import argparse
 import os
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -43,13 +42,17 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--ray", metavar="ADDRESS", help="run the seeds as Ray tasks (auto, "
+                    "local, HOST:PORT), as onearm sweep --ray")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.jobs) as ex:
-        res = list(ex.map(one, range(args.seeds)))
+    from parallel import run_jobs
+
+    res = run_jobs(one, list(range(args.seeds)), args.jobs, args.ray)
     ok = [r for r in res if r[0] == "converged"]
     q = lambda v: "{:.0f} [{:.0f}, {:.0f}]".format(*np.percentile(v, [50, 10, 90]))  # noqa: E731
-    print(f"seeds 0..{args.seeds - 1}, {args.jobs} processes, {time.perf_counter() - t0:.0f} s\n")
+    where = f"Ray {args.ray}" if args.ray else f"{args.jobs} processes"
+    print(f"seeds 0..{args.seeds - 1}, {where}, {time.perf_counter() - t0:.0f} s\n")
     print("| converged | strokes, median [p10, p90] | generations, median [p10, p90] | "
           "final stroke's true dx cm, median [min, max] | its true heading change deg, max abs | "
           "trained stroke replayed 10 x: true dx cm, median [min, max] | within 4 +- 0.5 cm in truth |")

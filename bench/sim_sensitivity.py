@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 
 sys.path.insert(0, os.path.dirname(__file__))
 
@@ -38,10 +37,13 @@ def one(job):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--ray", metavar="ADDRESS", help="run the robots as Ray tasks (auto, "
+                    "local, HOST:PORT), as onearm sweep --ray")
     args = ap.parse_args()
+    from parallel import run_jobs
+
     jobs = [(None, None)] + [(k, PARAMS[k].clip[i]) for k in MOTION for i in (0, 1)]
-    with ProcessPoolExecutor(args.jobs) as ex:
-        res = dict(ex.map(one, jobs))
+    res = dict(run_jobs(one, jobs, args.jobs, args.ray))
     nom = res[(None, None)]
     print(f"nominal best stroke: ({nom['shoulder_deg']:.0f}, {nom['elbow_deg']:.0f}) deg, "
           f"dx {nom['dx_cm']:.2f} cm\n")
