@@ -209,7 +209,6 @@ class SimPhysics:
         self._fv = int(m.jnt_dofadr[jnt])
         self._gravity_f = tuple(float(g) for g in m.opt.gravity)
         self._site_r_f = tuple(float(c) for c in self._site_r)
-        self._site_r_row = np.asarray(self._site_r_f)
         self._gravity_row = np.asarray(self._gravity_f)
         self._pending: list[tuple[float, ...]] = []  # sample_imu's states, not yet read
         self._ready: list[tuple[np.ndarray, np.ndarray]] = []  # read, not yet taken
