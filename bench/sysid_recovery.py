@@ -1,14 +1,21 @@
-"""onearm sysid on robots with known parameters: recovery errors and held-out prediction.
+"""onearm sysid on unknown robots: held-out error over the working region against the
+number of recorded strokes, and how well each fitted parameter is recovered.
 
-    nice -n 10 .venv/bin/python bench/sysid_recovery.py --robots 4 --jobs 2
+    nice -n 10 .venv/bin/python bench/sysid_recovery.py --robots 4 --counts 8,16,32 \
+        --evals 64 --jobs 2
 
-Robot k (1..K): the fitted parameters (sysid.DEFAULT_FIT) drawn as variant k draws them,
-every other parameter nominal ("known" robots: only what is fitted is unknown); with
-``--full`` every parameter is variant k's (masses, frictions, IMU errors too: the fit can
-only absorb what it does not fit). Two crawl runs are recorded on it (seeds k and k+100,
-4 and 3 cm per stroke: about 45 measured strokes), then `onearm sysid` fits the runs with
-its defaults (120 evaluations); the true values are compared with the fitted ones, and
-the held-out strokes' RMS prediction error with that of the nominal robot.
+Robot k (0..K-1) is the tuning variant 700000 + k, every parameter drawn (masses,
+frictions, servo and IMU errors: the fit can only absorb what it fits). On it
+`onearm sysid --record` makes its design (``sysid.design``, the Halton strokes over the
+working region; the first n of the longest count) through ``sysid.record``, measured by its
+simulated IMU. For each count n, `sysid.fit` fits the default parameters to the first n
+strokes exactly as `onearm sysid RUN_DIR` does (a quarter held out by ``sysid.split``) and
+reports its own held-out figure; then the fitted robot and the nominal one predict an
+independent spread set, the 4 x 4 grid of cell centres of the working region, made on robot
+k and compared with its ground truth (dx cm, heading deg, RMS and worst). The IMU's own
+error on that grid (its estimate against the truth) is the floor no fit to IMU estimates
+goes below. Last, each fitted parameter's error at the largest count, over its search
+range: what the strokes cannot see.
 """
 
 from __future__ import annotations
@@ -20,61 +27,107 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+TUNING = 700000
+
+
+def grid_commands(region, n: int = 4) -> list[tuple[float, float]]:
+    """The centres of an n x n grid over ``region`` (servo degrees)."""
+    (s0, s1), (e0, e1) = region
+    return [(s0 + (i + 0.5) * (s1 - s0) / n, e0 + (j + 0.5) * (e1 - e0) / n)
+            for i in range(n) for j in range(n)]
+
 
 def one(job):
-    from onearm.config import RunConfig
-    from onearm.learner.loop import train
     from onearm.robots.sim import sysid
     from onearm.robots.sim.params import make_params
+    from onearm.robots.sim.robot import SimRobot
 
-    k, full, evals = job
-    var = make_params(k)
-    known = var.values if full else {n: var[n] for n in sysid.DEFAULT_FIT}
+    k, counts, evals = job
+    var = make_params(TUNING + k)
+    robot = SimRobot(seed=k, trace=False, params=var)
+    grid = []
+    start = robot.get_state()
+    for c in grid_commands(sysid.WORKING_REGION):
+        robot.set_state(start)
+        o = robot.perform(c)
+        grid.append((c, o.true_dx_cm, o.true_dheading_deg, o.dx_cm, o.dheading_deg))
+    truth = [sysid.RecordedStroke(c, dx, dh, f"grid:{i}:truth")
+             for i, (c, dx, dh, _, _) in enumerate(grid)]
+    imu = np.array([(mx - dx, mh - dh) for _, dx, dh, mx, mh in grid])
+    robot.set_state(start)
     with tempfile.TemporaryDirectory(dir="/dev/shm") as tmp:
-        robot = f"{tmp}/robot.toml"
-        with open(robot, "w") as f:
-            f.write(make_params(0, known).to_toml())
-        runs = []
-        for seed, dist in ((k, 4.0), (k + 100, 3.0)):
-            cfg = RunConfig.from_dict({"robot": "sim", "task": "crawl", "seed": seed,
-                                       "robot_config": robot, "required_dx_cm": dist})
-            train(cfg, f"{tmp}/run{seed}")
-            runs.append(f"{tmp}/run{seed}")
-        strokes = sysid.load_strokes(runs)
-        t0 = time.perf_counter()
-        r = sysid.fit(strokes, max_evals=evals, seed=k)
-        wall = time.perf_counter() - t0
-    return {"k": k, "true": {n: var[n] for n in sysid.DEFAULT_FIT}, "fit": r.values,
-            "held": r.held_out_rms, "nominal": r.nominal_held_out_rms, "n_fit": r.n_fit,
-            "n_held": r.n_held_out, "evals": r.evaluations, "wall": wall}
+        sysid.start_recording(f"{tmp}/rec", {"robot": "sim"}, max(counts))
+        sysid.record(robot, f"{tmp}/rec")
+        strokes = sysid.load_strokes([f"{tmp}/rec"])
+    nominal = make_params(0, source="sysid")
+    out = {"k": k, "imu": np.sqrt(np.mean(imu ** 2, axis=0)).tolist(), "fits": {}}
+    for n in counts:
+        t0 = time.process_time()
+        r = sysid.fit(strokes[:n], max_evals=evals, seed=k)
+        cpu = time.process_time() - t0
+        h = sysid.held_out(r.params, nominal, truth)
+        out["fits"][n] = {"own": r.held.rms, "own_one_region": r.held.one_region,
+                          "rms": h.rms, "worst": {q: v[0] for q, v in h.worst.items()},
+                          "nominal": h.nominal_rms,
+                          "nominal_worst": {q: v[0] for q, v in h.nominal_worst.items()},
+                          "values": r.values, "cpu": cpu, "evals": r.evaluations}
+    out["true"] = {n: var[n] for n in sysid.DEFAULT_FIT}
+    return out
 
 
 def main() -> None:
-    from onearm.robots.sim.sysid import DEFAULT_FIT
+    from onearm.robots.sim.sysid import DEFAULT_FIT, SEARCH
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--robots", type=int, default=4)
+    ap.add_argument("--counts", default="8,16,32")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--evals", type=int, default=120)
-    ap.add_argument("--full", action="store_true")
+    ap.add_argument("--evals", type=int, default=64)
     args = ap.parse_args()
+    counts = [int(c) for c in args.counts.split(",")]
     with ProcessPoolExecutor(args.jobs) as ex:
-        res = list(ex.map(one, [(k, args.full, args.evals) for k in range(1, args.robots + 1)]))
-    print(f"{'full variants' if args.full else 'known robots'} 1..{args.robots}, "
-          f"{res[0]['evals']} evaluations each\n")
-    print("| robot | strokes fit / held out | " + " | ".join(f"{n}: true -> fitted" for n in DEFAULT_FIT)
-          + " | held-out RMS dx cm: fitted / nominal | heading deg: fitted / nominal | fit s |")
-    print("|---|---|" + "---|" * len(DEFAULT_FIT) + "---|---|---:|")
+        res = list(ex.map(one, [(k, counts, args.evals) for k in range(args.robots)]))
+    print(f"tuning variants {TUNING}+0..{args.robots - 1}, every parameter drawn; "
+          f"{res[0]['fits'][counts[0]]['evals']} evaluations per fit; held out: the 4 x 4 "
+          "grid over the working region, in truth\n")
+    print("| robot | strokes recorded (fitted) | sysid's own held-out RMS dx cm | grid: dx RMS "
+          "/ worst cm, fitted | nominal | grid: heading RMS / worst deg, fitted | nominal | "
+          "fit CPU s |")
+    print("|---|---|---:|---|---|---|---|---:|")
     for r in res:
-        cells = " | ".join(f"{r['true'][n]:.4g} -> {r['fit'][n]:.4g}" for n in DEFAULT_FIT)
-        print(f"| {r['k']} | {r['n_fit']} / {r['n_held']} | {cells} | "
-              f"{r['held']['dx_cm']:.3f} / {r['nominal']['dx_cm']:.3f} | "
-              f"{r['held']['dheading_deg']:.3f} / {r['nominal']['dheading_deg']:.3f} | "
-              f"{r['wall']:.0f} |")
-    err = {n: np.array([abs(r['fit'][n] - r['true'][n]) for r in res]) for n in DEFAULT_FIT}
-    print("| median abs error | | " + " | ".join(f"{np.median(err[n]):.3g}" for n in DEFAULT_FIT)
-          + f" | {np.median([r['held']['dx_cm'] for r in res]):.3f} / "
-          f"{np.median([r['nominal']['dx_cm'] for r in res]):.3f} | | |")
+        for n in counts:
+            f = r["fits"][n]
+            print(f"| {TUNING + r['k']} | {n} ({n - max(1, n // 4)}) | {f['own']['dx_cm']:.3f} | "
+                  f"{f['rms']['dx_cm']:.3f} / {f['worst']['dx_cm']:.3f} | "
+                  f"{f['nominal']['dx_cm']:.3f} / {f['nominal_worst']['dx_cm']:.3f} | "
+                  f"{f['rms']['dheading_deg']:.3f} / {f['worst']['dheading_deg']:.3f} | "
+                  f"{f['nominal']['dheading_deg']:.3f} / "
+                  f"{f['nominal_worst']['dheading_deg']:.3f} | {f['cpu']:.0f} |")
+    print("\nmedian over the robots:\n")
+    print("| strokes recorded | grid dx RMS cm, fitted / nominal | worst dx cm, fitted / "
+          "nominal | heading RMS deg, fitted / nominal |")
+    print("|---:|---|---|---|")
+    med = lambda n, key, q: float(np.median([r["fits"][n][key][q] for r in res]))  # noqa: E731
+    for n in counts:
+        print(f"| {n} | {med(n, 'rms', 'dx_cm'):.3f} / {med(n, 'nominal', 'dx_cm'):.3f} | "
+              f"{med(n, 'worst', 'dx_cm'):.3f} / {med(n, 'nominal_worst', 'dx_cm'):.3f} | "
+              f"{med(n, 'rms', 'dheading_deg'):.3f} / {med(n, 'nominal', 'dheading_deg'):.3f} |")
+    imu = np.median([r["imu"] for r in res], axis=0)
+    print(f"\nthe IMU's own error on the grid (estimate against truth), median RMS: dx "
+          f"{imu[0]:.3f} cm, heading {imu[1]:.3f} deg\n")
+    n = max(counts)
+    print(f"recovered parameters at {n} strokes: true -> fitted (error / search range)\n")
+    print("| robot | " + " | ".join(DEFAULT_FIT) + " |")
+    print("|---|" + "---|" * len(DEFAULT_FIT))
+    for r in res:
+        v = r["fits"][n]["values"]
+        print(f"| {TUNING + r['k']} | " + " | ".join(
+            f"{r['true'][p]:.4g} -> {v[p]:.4g} ({(v[p] - r['true'][p]) / (SEARCH[p][1] - SEARCH[p][0]):+.0%})"
+            for p in DEFAULT_FIT) + " |")
+    spread = {p: np.std([(r["fits"][n]["values"][p] - r["true"][p]) /
+                         (SEARCH[p][1] - SEARCH[p][0]) for r in res]) for p in DEFAULT_FIT}
+    print("| error's spread (std) / range | " + " | ".join(f"{spread[p]:.0%}" for p in DEFAULT_FIT)
+          + " |")
 
 
 if __name__ == "__main__":

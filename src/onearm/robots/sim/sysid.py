@@ -393,7 +393,9 @@ def fit(strokes: list[RecordedStroke], names=DEFAULT_FIT, base: dict[str, Any] |
         if n not in SEARCH:
             raise BadInput(f"sysid cannot fit {n!r}: fittable parameters are "
                            f"{', '.join(SEARCH)}")
-    need = 2 * len(names) + 2 + (0 if held else (2 * len(names) + 2) // 3 + 1)
+    need = len(names) + 2  # fitted strokes: two measurements each
+    while not held and need - max(1, need // 4) < len(names) + 2:
+        need += 1  # and a quarter held out
     if len(strokes) < need:
         raise BadInput(f"{len(strokes)} usable strokes are too few to fit {len(names)} "
                        f"parameters: give runs with at least {need} measured strokes (a "
