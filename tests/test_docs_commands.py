@@ -151,6 +151,8 @@ RULES = [
     Rule(r"^onearm train --robot pi (?!.*--emulate)", "emulate", exits=(0, 3),
          extra=("--max-generations", "3"), slow=True, why="the real robot"),
     Rule(r"^onearm train --robot pi --emulate ", "run", exits=(0, 3), slow=True),
+    Rule(r"^onearm sysid --record .*--robot pi (?!.*--emulate)", "emulate", slow=True,
+         why="the real robot"),
     Rule(r"^onearm sysid ", "run", extra=("--evals", "8"), slow=True),
     Rule(r"--distance 12 ", "run", exits=(3,), slow=True),  # ends cannot_reach, as shown
     Rule(r"^onearm (train|report|animate) ", "run"),

@@ -40,15 +40,15 @@ def test_recovers_voltage_and_friction_and_writes_a_config_sim_accepts(recorded,
     text = capsys.readouterr().out
     assert code == 0 and "held-out strokes" in text
     fitted = tomllib.loads(out.read_text())["params"]
-    # The supply voltage is not identifiable from one converged crawl run's strokes on the
-    # RK4 model with the SG90's figures at the horn (fitted 5.15 V for a true 4.4 V, at
-    # 64 evaluations too; docs/simulator.md): what the fit must do is predict the robot.
+    # On the current model one converged crawl run pins both (4.56 V and 0.86 at 24
+    # evaluations: docs/robot.md; the earlier model's 5.15 V was of its own build)
+    assert abs(fitted["supply_voltage_v"] - KNOWN["supply_voltage_v"]) < 0.25
     assert abs(fitted["tip_friction"] - KNOWN["tip_friction"]) < 0.3
     m = re.search(r"fitted robot: dx RMS ([0-9.]+) cm.*\n  nominal robot: dx RMS ([0-9.]+) cm",
                   text)
-    # a crawl run's strokes cluster where the learner went: said so
-    assert "lie only around" in text
     assert m and float(m.group(1)) < 0.5 * float(m.group(2))
+    # held out: the run's exploration strokes inside the working region and its cluster
+    assert re.search(r"held-out strokes: 10 \(run 10\), in \d of the 9 cells", text)
     params = load_robot_config(out)  # --robot sim accepts it
     assert params["supply_voltage_v"] == fitted["supply_voltage_v"]
 
