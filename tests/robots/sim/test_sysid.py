@@ -41,7 +41,7 @@ def test_recovers_voltage_and_friction_and_writes_a_config_sim_accepts(recorded,
     assert code == 0 and "held-out strokes" in text
     fitted = tomllib.loads(out.read_text())["params"]
     # On the current model one converged crawl run pins both (4.56 V and 0.86 at 24
-    # evaluations: docs/robot.md; the earlier model's 5.15 V was of its own build)
+    # evaluations; an earlier model fitted 5.15 V: docs/robot.md)
     assert abs(fitted["supply_voltage_v"] - KNOWN["supply_voltage_v"]) < 0.25
     assert abs(fitted["tip_friction"] - KNOWN["tip_friction"]) < 0.3
     m = re.search(r"fitted robot: dx RMS ([0-9.]+) cm.*\n  nominal robot: dx RMS ([0-9.]+) cm",
