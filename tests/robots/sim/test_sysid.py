@@ -202,6 +202,7 @@ def test_a_torn_row_is_dropped_and_the_recording_goes_on(tmp_path, capsys):
 
 
 @pytest.mark.needs("mujoco", "sim")
+@pytest.mark.slow
 def test_a_fault_on_the_emulated_pi_stops_safely_and_the_recording_continues(
         tmp_path, monkeypatch, capsys):
     from onearm.robots.pi import emulated
@@ -229,11 +230,11 @@ def test_a_fault_on_the_emulated_pi_stops_safely_and_the_recording_continues(
     monkeypatch.setattr(emulated, "emulated_pi_robot", faulty)
     rec = tmp_path / "rec"
     code, err = _err(capsys, "sysid", "--record", str(rec), "--robot", "pi", "--emulate",
-                     "--strokes", "3")
+                     "--strokes", "4")
     monkeypatch.undo()
     assert code == 4 and err.count("\n") == 1, err
     assert err.startswith("onearm: error: MPU6050 at 0x68: read of ")
-    assert err.rstrip().endswith(f"2 of 3 strokes are recorded in {rec}: continue with "
+    assert err.rstrip().endswith(f"2 of 4 strokes are recorded in {rec}: continue with "
                                  f"onearm sysid --record {rec}")
     tree = made["tree"]
     for ch, servo in enumerate(made["servos"]):  # each at rest, then released
@@ -245,5 +246,5 @@ def test_a_fault_on_the_emulated_pi_stops_safely_and_the_recording_continues(
     assert stop["reason"] == "hardware_fault" and stop["strokes"] == 2
     assert len(load_strokes([rec])) == 2  # what was recorded can be fitted already
     assert main(["sysid", "--record", str(rec)]) == 0  # healthy devices: the rest
-    assert len(load_strokes([rec])) == 3 and not (rec / "stop.json").exists()
+    assert len(load_strokes([rec])) == 4 and not (rec / "stop.json").exists()
     assert json.loads((rec / "config.json").read_text())["config"]["robot"] == "pi"
