@@ -147,6 +147,7 @@ def test_held_out_strokes_spread_over_a_recording_but_not_over_a_cluster():
 
 # --- the recording mode ----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_recording_on_the_simulator_is_fitted_and_reports_its_spread(tmp_path, capsys):
     rec = tmp_path / "rec"
     assert main(["sysid", "--record", str(rec), "--strokes", "5", "--variant", "3"]) == 0
@@ -164,6 +165,14 @@ def test_a_recording_on_the_simulator_is_fitted_and_reports_its_spread(tmp_path,
     text = capsys.readouterr().out
     assert "held-out strokes: 1 (rec 1)" in text and "worst" in text
     assert "tip_friction" in tomllib.loads(out.read_text())["params"]
+    # another recording held out: every stroke of the first is fitted
+    assert main(["sysid", "--record", str(tmp_path / "rec2"), "--strokes", "4", "--seed", "1",
+                 "--variant", "3"]) == 0
+    capsys.readouterr()
+    assert main(["sysid", str(rec), "--held-out", str(tmp_path / "rec2"), "--fit",
+                 "tip_friction", "--evals", "8", "--out", str(tmp_path / "fit2.toml")]) == 0
+    text = capsys.readouterr().out
+    assert "to 5 strokes" in text and "held-out strokes: 4 (rec2 4), in 4 of the 9" in text
 
 
 def test_recording_bad_input_is_one_line_and_leaves_nothing(tmp_path, capsys):
