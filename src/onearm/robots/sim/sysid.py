@@ -151,6 +151,10 @@ class HeldOut:
 
 @dataclass
 class FitResult:
+    """What :func:`fit` found: the fitted ``values`` (parameter units) and the robot they
+    make, the RMS error on the ``n_fit`` fitting strokes, the held-out error, the
+    simulated-robot evaluations made and the best objective after each CMA-ES generation."""
+
     names: tuple[str, ...]
     values: dict[str, float]
     params: SimParams
