@@ -179,7 +179,7 @@ def _run_onearm(robot, settings: dict, robot_id: int, seed: int, goal, start: st
             d["init_network"] = str(path)
         cfg = RunConfig.from_dict(d)
         amap = make_angle_map(cfg, robot)
-        task = make_task(cfg, amap, robot)
+        task = make_task(cfg, amap)
         return train(cfg, Path(tmp) / "run", parts=(amap, robot, task)).status
 
 
@@ -216,7 +216,7 @@ def job(a: dict) -> dict:
 
     kind, fixed, _ = LEARNERS[a["label"]]
     goal = StrokeGoal(a["distance"], a["tol"], a["heading_tol"])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim = make_robot(a["robot"])
     rec = RecordingRobot(sim, a["budget"])
     conf = Confirming(rec, goal, repeat=kind != "onearm")
@@ -249,7 +249,8 @@ def job(a: dict) -> dict:
                                  "group")},
             "status": status, "strokes": conf.strokes, "converged": status == "converged",
             "true_ok": bool(ok), "true_dx_cm": true_dx, "true_dheading_deg": true_dh,
-            "robot_s": conf.seconds, "wall_s": time.perf_counter() - t0}
+            "robot_s": conf.seconds, "wall_s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - c0}
 
 
 def run_all(jobs: list[dict], args) -> list[dict]:
