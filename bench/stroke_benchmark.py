@@ -62,6 +62,8 @@ BENCH = str(ROOT / "bench")
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, BENCH)
 
+import _benchjobs  # noqa: E402  (beside this file)
+
 TUNE_BASE = 700_000
 PRIOR_BASE = 800_000
 HELD_BASE = 10_000_000
@@ -88,6 +90,12 @@ LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     "diagonal rule": ("diagonal", {}, [{}, {"low": 0.6}, {"low": 0.4}, {"low": 0.7}]),
     "prior's curve, secant on its input (start 'prior' only)": ("prior_curve", {}, [{}]),
 }
+#: onearm tuned as the peers are: its shipped defaults first, then its other rows'
+#: settings (the same number of candidates as every peer); each is computed once, shared
+#: with the row of the same settings (``same_run``). The headline row stays the defaults.
+TUNED = "onearm, tuned (best of its candidates)"
+LEARNERS[TUNED] = ("onearm", {}, [{}, {"optimizer": "lm"}, {"explore_strokes": 0},
+                                  {"explore_strokes": 0, "trust_region": False}])
 #: Each peer's random stream (its index here).
 STREAMS = list(LEARNERS)
 
@@ -253,22 +261,32 @@ def job(a: dict) -> dict:
             "cpu_s": time.process_time() - c0}
 
 
-def run_all(jobs: list[dict], args) -> list[dict]:
-    """Every job's result in the order of ``jobs``: local processes, or Ray tasks."""
-    if args.ray:
-        from onearm.cli.sweep import _connect_ray
-        from onearm.errors import require
+def same_run(a: dict) -> str:
+    """Jobs of one value here compute the same result: onearm's rows depend on their
+    settings, not their label (its seed is the robot's and the learner seed's)."""
+    kind, fixed, _ = LEARNERS[a["label"]]
+    who = ({"kind": kind, "settings": {**fixed, **a["settings"]}} if kind == "onearm"
+           else {"label": a["label"], "settings": a["settings"]})
+    return json.dumps({**who, **{k: a.get(k) for k in ("robot", "seed", "start", "distance",
+                                                       "budget", "tol", "heading_tol",
+                                                       "prior")}}, sort_keys=True)
 
-        os.environ["PYTHONPATH"] = os.pathsep.join(  # a local cluster's workers find bench/
-            [str(ROOT / "src"), BENCH] + [p for p in [os.environ.get("PYTHONPATH")] if p])
-        _connect_ray(args.ray)
-        ray = require("ray", "ray")
-        remote = ray.remote(job)
-        return ray.get([remote.remote(j) for j in jobs])
-    if args.workers <= 1:
-        return [job(j) for j in jobs]
-    with ProcessPoolExecutor(args.workers) as pool:
-        return list(pool.map(job, jobs, chunksize=1))
+
+def _ray(address: str):
+    from onearm.cli.sweep import _connect_ray
+    from onearm.errors import require
+
+    os.environ["PYTHONPATH"] = os.pathsep.join(  # a local cluster's workers find bench/
+        [str(ROOT / "src"), BENCH] + [p for p in [os.environ.get("PYTHONPATH")] if p])
+    _connect_ray(address)
+    return require("ray", "ray")
+
+
+def run_all(jobs: list[dict], args, phase: str = "tuning", store=None) -> list[dict]:
+    """Every job's result in the order of ``jobs``: those in ``store`` read, the rest run
+    by local processes or Ray tasks, each saved to ``store`` as it finishes."""
+    return _benchjobs.run_jobs(jobs, phase, job, store, args.workers, args.ray, same_run,
+                               _ray)
 
 
 # -- statistics --------------------------------------------------------------------------
@@ -319,11 +337,9 @@ def table(results: list[dict], budget: int, rng) -> str:
             mins = np.mean([r["robot_s"] for r in runs.values()]) / 60
             paired = ""
             if base is not None and not (g[0] == DEFAULTS and g[1] == "{}"):
-                units = sorted(set(runs) & set(base))
-                d = np.array([score(runs[u], budget) - score(base[u], budget) for u in units])
-                if len(d):
-                    b = d[rng.integers(0, len(d), size=(2000, len(d)))].mean(axis=1)
-                    plo, phi = np.percentile(b, [2.5, 97.5])
+                p = _paired(runs, base, budget, rng)
+                if p is not None:
+                    d, plo, phi = p
                     paired = (f"{d.mean():+.1f} [{plo:+.1f}, {phi:+.1f}] | {int(np.sum(d < 0))} / "
                               f"{int(np.sum(d == 0))} / {int(np.sum(d > 0))}")
             paired = paired or " | "
@@ -331,6 +347,91 @@ def table(results: list[dict], budget: int, rng) -> str:
                        f"[{_fmt(lo, budget)}, {_fmt(hi, budget)}] | {len(conv)}/{len(runs)} | "
                        f"{sum(r['true_ok'] for r in conv)}/{len(conv)} | {cr} | {ob} | "
                        f"{mins:.2f} | {paired} |")
+        if base is not None:
+            out.append("\n" + bars(groups, base, budget))
+    out.append(prior_comparison(results, budget))
+    return "\n".join(out)
+
+
+def _paired(runs: dict, base: dict, budget: int, rng):
+    """(differences row minus base on their common units, 95 % bootstrap interval of the
+    mean: lo, hi); None without a common unit."""
+    units = sorted(set(runs) & set(base))
+    d = np.array([score(runs[u], budget) - score(base[u], budget) for u in units])
+    if not len(d):
+        return None
+    b = d[rng.integers(0, len(d), size=(2000, len(d)))].mean(axis=1)
+    lo, hi = np.percentile(b, [2.5, 97.5])
+    return d, float(lo), float(hi)
+
+
+def bars(groups: dict, base: dict, budget: int) -> str:
+    """Issue 17's bars for the shipped defaults (``base``: unit -> result) in one block
+    (``groups``: (label, settings) -> unit -> result): >= 98 % converged, >= 98 % of those
+    within tolerance in truth, no ``cannot_reach`` on a unit a peer converged on, and
+    fewer strokes than every peer row (every learner not onearm's), the paired 95 %
+    interval of the peer minus the defaults above zero."""
+    rng = np.random.default_rng(1)
+    conv = [r for r in base.values() if r["converged"]]
+    ok = sum(r["true_ok"] for r in conv)
+    peers = {g: v for g, v in groups.items() if LEARNERS.get(g[0], ("?",))[0] != "onearm"}
+    peer_conv = {u for v in peers.values() for u, r in v.items() if r["converged"]}
+    cr = sum(r["status"] == "cannot_reach" and u in peer_conv for u, r in base.items())
+    short = []
+    for (lb, st), runs in peers.items():
+        p = _paired(runs, base, budget, rng)
+        if p is None or p[1] <= 0:
+            short.append(lb if st == "{}" else f"{lb} {st}")
+
+    def yes(b):
+        return "yes" if b else "NO"
+
+    return (f"bars for {DEFAULTS}: converged {len(conv)}/{len(base)} (>= 98 %: "
+            f"{yes(len(conv) >= 0.98 * len(base))}); within tolerance in truth {ok}/"
+            f"{len(conv)} (>= 98 %: {yes(conv and ok >= 0.98 * len(conv))}); cannot_reach "
+            f"where a peer converged {cr} ({yes(cr == 0)}); fewer strokes than every peer, "
+            f"interval above zero: {yes(not short)}"
+            + (f" (not against: {', '.join(short)})" if short else ""))
+
+
+def prior_comparison(results: list[dict], budget: int) -> str:
+    """With and without the prior: per distance and learner (its first candidate's
+    settings, or its chosen ones), median strokes from each start and the paired
+    difference prior minus each other start; empty without start ``prior``."""
+    rng = np.random.default_rng(2)
+    out = []
+    for group in sorted({r["group"] for r in results if r["start"] == "prior"}):
+        starts = [s for s in STARTS if any(r["group"] == group and r["start"] == s
+                                           for r in results)]
+        others = [s for s in starts if s != "prior"]
+        if not others:
+            continue
+        what = "each robot's limit" if group == "limit" else f"{float(group):g} cm"
+        out.append(f"\n**with and without the prior, distance {what}** (strokes; prior "
+                   "minus the other start, paired mean [95 % CI], units first / tied / "
+                   "behind)\n")
+        out.append("| learner | " + " | ".join(f"median from {s}" for s in starts) + " | "
+                   + " | ".join(f"prior minus {s}" for s in others) + " |")
+        out.append("|---|" + "---|" * (len(starts) + len(others)))
+        for lb in STREAMS:
+            by = {}
+            for st in starts:
+                rs = [r for r in results if r["label"] == lb and r["group"] == group
+                      and r["start"] == st]
+                if lb in LEARNERS and len({json.dumps(r["settings"]) for r in rs}) > 1:
+                    rs = [r for r in rs if r["settings"] == LEARNERS[lb][2][0]]
+                by[st] = {(r["robot"], r["seed"]): r for r in rs}
+            if not by["prior"] or not any(by[s] for s in others):
+                continue
+            cells = [_fmt(float(np.median([score(r, budget) for r in by[s].values()])), budget)
+                     if by[s] else "" for s in starts]
+            for s in others:
+                p = _paired(by["prior"], by[s], budget, rng)
+                cells.append("" if p is None else
+                             f"{p[0].mean():+.1f} [{p[1]:+.1f}, {p[2]:+.1f}], "
+                             f"{int(np.sum(p[0] < 0))} / {int(np.sum(p[0] == 0))} / "
+                             f"{int(np.sum(p[0] > 0))}")
+            out.append(f"| {lb} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
@@ -411,23 +512,47 @@ def main(argv=None) -> int:
                     "local, HOST:PORT), as onearm sweep --ray; every node needs onearm and "
                     "this checkout at the same path")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "img" / "stroke_benchmark.png")
-    ap.add_argument("--json", type=Path, help="save every run's result here")
+    ap.add_argument("--json", type=Path, help="the results file (JSON lines): each job's "
+                    "result is appended as it finishes; when it exists, only the jobs not "
+                    "yet in it run (the same code only)")
+    ap.add_argument("--resume", type=Path, metavar="FILE", help="continue the run saved in "
+                    "FILE (as --json FILE, but FILE must exist)")
+    ap.add_argument("--allow-dirty", action="store_true", help="allow a --heldout-seed run "
+                    "from a tree with uncommitted changes (tests only)")
+    ap.add_argument("--plan", action="store_true", help="run nothing: the jobs, how many "
+                    "are done in --json/--resume FILE, and the CPU time of the rest from "
+                    "the per-job times measured in it and in --costs files")
+    ap.add_argument("--costs", type=Path, nargs="+", default=[], metavar="FILE",
+                    help="results files whose per-job CPU times --plan uses")
+    ap.add_argument("--calibrate", action="store_true", help="with --plan: first measure "
+                    "one job per learner and start on the first tuning robot (not saved)")
     ap.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
-                    help="run nothing: the table and figure of saved results")
+                    help="run nothing: the table and figure of saved results (one code)")
+    ap.add_argument("--compare", type=Path, nargs=2, metavar="JSON", help="run nothing: "
+                    "whether two saved runs hold the same jobs with the same results (every "
+                    "field but the times), e.g. a local run and its --ray run")
     ap.add_argument("--landscape", type=int, metavar="N", help="run nothing else: the dx "
                     "map over the servo box of the first N tuning robots")
     args = ap.parse_args(argv)
     if args.landscape:
         landscape(args.landscape)
         return 0
+    if args.compare:
+        same, line = _benchjobs.compare(*args.compare)
+        print(line)
+        return 0 if same else 1
     if args.merge:
-        results, argvs = [], []
-        for p in args.merge:
-            data = json.loads(p.read_text())
-            results += data["results"]
-            argvs.append(f"{p}: {' '.join(data['argv'])}")
-            args.budget = data["budget"]
-        report(results, args, ["merged runs:"] + argvs)
+        ident, lines, argvs = _benchjobs.load_merged(args.merge)
+        phase = "final" if any(ln["phase"] == "final" for ln in lines) else "tuning"
+        results = [ln["result"] for ln in lines if ln["phase"] == phase]
+        budgets = {json.loads(ln["key"])["budget"] for ln in lines}
+        if len(budgets) != 1:
+            ap.error(f"the files hold runs of budgets {sorted(budgets)}: merge one budget")
+        args.budget = budgets.pop()
+        report(results, args, ["merged runs:"] + argvs
+               + [f"code: {_benchjobs.describe(ident)}",
+                  "held-out robots (final)" if phase == "final" else
+                  "DEVELOPMENT: tuning robots only; every candidate shown"])
         return 0
     for d in args.distances:
         try:
@@ -440,74 +565,167 @@ def main(argv=None) -> int:
         ap.error("--budget, --seeds and --candidates must be whole numbers >= 1")
     if args.heldout_seed is not None and args.heldout_seed < 0:
         ap.error(f"--heldout-seed {args.heldout_seed} is invalid: give a whole number >= 0")
-    if args.tuning_only == (args.heldout_seed is not None):
+    if args.tuning_only == (args.heldout_seed is not None) and not (
+            args.plan and not args.tuning_only):
         ap.error("give --heldout-seed S (the final run, on sealed robots) or --tuning-only "
                  "(development, tuning robots only), one of them")
     if "prior" in args.starts and not (args.prior and args.prior.exists()):
         ap.error(f"start 'prior' needs --prior FILE (made by bench/prior.py); got {args.prior}")
+    if args.resume and args.json and args.resume != args.json:
+        ap.error(f"--resume {args.resume} and --json {args.json} differ: give one file")
+    if args.resume and not args.resume.exists():
+        ap.error(f"--resume {args.resume}: no such results file; start the run with --json "
+                 "FILE")
     if args.learners:
         for lb in [lb for lb in LEARNERS if not any(s in lb for s in args.learners)]:
             del LEARNERS[lb]
-    common = dict(budget=args.budget, tol=args.tolerance, heading_tol=args.heading_tol,
-                  prior=str(args.prior) if args.prior else None)
+    argv_used = sys.argv[1:] if argv is None else list(argv)
+    ident = _benchjobs.identity(ROOT, args.prior if "prior" in args.starts else None)
+    path = args.resume or args.json
+    if args.plan:
+        return _plan(args, ident, path)
+    if args.heldout_seed is not None and not ident["clean"] and not args.allow_dirty:
+        ap.error(f"the tree is not clean ({_benchjobs.describe(ident)}): commit before the "
+                 "held-out run, so its results name the code they come from")
+    store = _benchjobs.Results(path, ident, argv_used) if path else None
     t0 = time.perf_counter()
     tune_ids = tuning(args.tune_robots)
-    seeds = range(args.seeds)
-
-    def jobs_for(ids, dist, choice, group=None):
-        return [dict(common, label=lb, settings=s, robot=i, seed=sd, start=st,
-                     distance=float(dist), group=group or f"{float(dist):g}")
-                for st in args.starts for lb in LEARNERS for s in choice(lb, st)
-                for i in ids for sd in seeds
-                if st == "prior" or LEARNERS[lb][0] != "prior_curve"]
-
-    def all_candidates(lb, st):
-        return LEARNERS[lb][2][:args.candidates]
-
-    tune_dist = float(args.distances[0]) if args.distances[0] != "limit" else 4.0
-    results = run_all(jobs_for(tune_ids, tune_dist, all_candidates), args)
-    header = [f"command: python bench/stroke_benchmark.py {' '.join(sys.argv[1:] if argv is None else argv)}",
+    header = [f"command: python bench/stroke_benchmark.py {' '.join(argv_used)}",
               f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
               f"{platform.python_version()}, "
               + (f"Ray {args.ray}" if args.ray else f"{args.workers} workers"),
+              f"code: {_benchjobs.describe(ident)}",
               f"tuning robots {tune_ids[0]}..{tune_ids[-1]} ({len(tune_ids)}), {args.seeds} "
               f"seed(s), budget {args.budget}, tolerance {args.tolerance:g} cm, heading "
-              f"{args.heading_tol:g} deg, {args.candidates} candidate(s) per tuned learner"]
-    if args.tuning_only:
-        final = results
-        header.append("DEVELOPMENT: tuning robots only; every candidate shown")
-    else:
-        chosen = {}
-        for st in args.starts:
-            for lb in LEARNERS:
-                cands = all_candidates(lb, st)
-                scores = [[score(r, args.budget) for r in results if r["label"] == lb
-                           and r["start"] == st and r["settings"] == c] for c in cands]
-                means = [np.mean(v) if v else np.inf for v in scores]  # none: not run
-                chosen[lb, st] = cands[int(np.argmin(means))]
-        header.append("chosen settings: " + "; ".join(
-            f"{lb} ({st}): {json.dumps(c)}" for (lb, st), c in chosen.items() if c))
+              f"{args.heading_tol:g} deg, candidate settings per learner: "
+              + ", ".join(f"{lb} {len(LEARNERS[lb][2][:args.candidates])}" for lb in LEARNERS)]
+    try:
+        results = run_all(tuning_jobs(args, tune_ids), args, "tuning", store)
+        if args.tuning_only:
+            final = results
+            header.append("DEVELOPMENT: tuning robots only; every candidate shown")
+        else:
+            chosen = choose(results, args)
+            header.append("chosen settings: " + "; ".join(
+                f"{lb} ({st}): {json.dumps(c)}" for (lb, st), c in chosen.items() if c))
+            final = []
+            for dist in args.distances:
+                n = args.robots if dist == "4" else args.robots_other
+                ids = held_out(args.heldout_seed, n)
+                lim = limits_saved(ids, args, store) if dist == "limit" else None
+                final += run_all(final_jobs(args, ids, dist, chosen, lim), args, "final",
+                                 store)
+            header.append(f"held-out robots: seed {args.heldout_seed}")
+    except KeyboardInterrupt:
+        if store is not None:
+            print(f"stopped: {sum(1 for _ in store.done)} job results are saved in "
+                  f"{store.path}; run the same command again (or --resume {store.path}) "
+                  "to do the rest", file=sys.stderr)
+        return 130
+    header.append(f"wall time {time.perf_counter() - t0:.0f} s")
+    report(final, args, header)
+    return 0
+
+
+def common_of(args) -> dict:
+    return dict(budget=args.budget, tol=args.tolerance, heading_tol=args.heading_tol,
+                prior=str(args.prior) if args.prior else None)
+
+
+def jobs_for(args, ids, dist, choice, group=None) -> list[dict]:
+    """One job per start x learner x chosen setting x robot x seed."""
+    return [dict(common_of(args), label=lb, settings=s, robot=i, seed=sd, start=st,
+                 distance=float(dist), group=group or f"{float(dist):g}")
+            for st in args.starts for lb in LEARNERS for s in choice(lb, st)
+            for i in ids for sd in range(args.seeds)
+            if st == "prior" or LEARNERS[lb][0] != "prior_curve"]
+
+
+def tuning_jobs(args, tune_ids) -> list[dict]:
+    """Every learner's first ``--candidates`` settings on the tuning robots, at the first
+    distance (4 cm when it is ``limit``)."""
+    dist = float(args.distances[0]) if args.distances[0] != "limit" else 4.0
+    return jobs_for(args, tune_ids, dist, lambda lb, st: LEARNERS[lb][2][:args.candidates])
+
+
+def choose(results: list[dict], args) -> dict[tuple[str, str], dict]:
+    """(learner, start) -> its candidate of fewest mean strokes on the tuning robots."""
+    chosen = {}
+    for st in args.starts:
+        for lb in LEARNERS:
+            cands = LEARNERS[lb][2][:args.candidates]
+            scores = [[score(r, args.budget) for r in results if r["label"] == lb
+                       and r["start"] == st and r["settings"] == c] for c in cands]
+            means = [np.mean(v) if v else np.inf for v in scores]  # none: not run
+            chosen[lb, st] = cands[int(np.argmin(means))]
+    return chosen
+
+
+def final_jobs(args, ids, dist, chosen, lim) -> list[dict]:
+    """The held-out jobs of one distance (``limit``: ``lim`` robot -> its best, cm)."""
+    if dist != "limit":
+        return jobs_for(args, ids, dist, lambda lb, st: [chosen[lb, st]])
+    js = []
+    for i in ids:
+        js += jobs_for(args, [i], round(args.limit_fraction * lim[i], 2),
+                       lambda lb, st: [chosen[lb, st]], group="limit")
+    return js
+
+
+def limits_saved(ids, args, store) -> dict[int, float]:
+    """:func:`limits` of ``ids``, those in ``store`` read, the rest computed and saved."""
+    have = store.limits if store is not None else {}
+    todo = [i for i in ids if i not in have]
+    if todo:
+        t0 = time.perf_counter()
+        got = limits(todo, args)
+        each = (time.perf_counter() - t0) * max(1, args.workers) / len(todo)  # CPU s, about
+        for i in todo:
+            if store is not None:
+                store.add_limit(i, got[i], each)
+        have = {**have, **got}
+    return {i: have[i] for i in ids}
+
+
+def _plan(args, ident, path) -> int:
+    """Print the plan of the run ``args`` asks for (see ``--plan``)."""
+    store = _benchjobs.read_lines(path) if path else []
+    for ln in store:
+        if "identity" in ln:
+            _benchjobs.refuse_other(f"the results in {path}", ln["identity"], ident)
+    done = {ln["key"]: ln["result"] for ln in store if ln["kind"] == "result"}
+    lim_saved = {int(ln["robot"]): ln for ln in store if ln["kind"] == "limit"}
+    measured = list(done.values())
+    for p in args.costs:
+        measured += [ln["result"] for ln in _benchjobs.read_lines(p) if ln["kind"] == "result"]
+    if args.calibrate:
+        cal = [j for j in tuning_jobs(args, tuning(1)) if j["seed"] == 0]
+        firsts = {(j["label"], j["start"]): j for j in reversed(cal)}  # first candidate
+        measured += run_all(list(firsts.values()), args, "calibration")
+    tune_ids = tuning(args.tune_robots)
+    tune = tuning_jobs(args, tune_ids)
+    phases = [("tuning", tune)]
+    extra = []
+    if not args.tuning_only:
+        tuned = [done.get(_benchjobs.job_key("tuning", j)) for j in tune]
+        chosen = (choose([r for r in tuned if r], args) if all(tuned) else
+                  {(lb, st): LEARNERS[lb][2][0] for lb in LEARNERS for st in args.starts})
         final = []
         for dist in args.distances:
             n = args.robots if dist == "4" else args.robots_other
-            ids = held_out(args.heldout_seed, n)
+            ids = (held_out(args.heldout_seed, n) if args.heldout_seed is not None
+                   else [-1 - k for k in range(n)])  # a size only: no held-out robot named
+            lim = {i: lim_saved[i]["dx_cm"] if i in lim_saved else 0.0 for i in ids}
             if dist == "limit":
-                lim = limits(ids, args)
-                js = []
-                for i in ids:
-                    js += jobs_for([i], round(args.limit_fraction * lim[i], 2),
-                                   lambda lb, st: [chosen[lb, st]], group="limit")
-            else:
-                js = jobs_for(ids, dist, lambda lb, st: [chosen[lb, st]])
-            final += run_all(js, args)
-        header.append(f"held-out robots: seed {args.heldout_seed}")
-    wall = time.perf_counter() - t0
-    header.append(f"wall time {wall:.0f} s")
-    if args.json:
-        args.json.write_text(json.dumps({"argv": sys.argv[1:] if argv is None else argv,
-                                         "budget": args.budget, "results": final,
-                                         "tuning": results}))
-    report(final, args, header)
+                costs = [ln["cpu_s"] for ln in lim_saved.values()]
+                extra.append(("limit grids (each robot's best stroke) to compute",
+                              sum(i not in lim_saved for i in ids),
+                              float(np.mean(costs)) if costs else None))
+            final += final_jobs(args, ids, dist, chosen, lim)
+        phases.append(("final", final))
+    print(f"plan of: python bench/stroke_benchmark.py {' '.join(sys.argv[1:])}")
+    print(f"code: {_benchjobs.describe(ident)}; {len(measured)} measured job times")
+    print(_benchjobs.plan(phases, done, same_run, measured, args.workers, extra))
     return 0
 
 
