@@ -19,6 +19,7 @@ process was killed while writing) is not counted, and is cut off before the next
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -63,6 +64,13 @@ def code_hash(root: Path = ROOT, prior: str | Path | None = None) -> str:
     if prior is not None:
         h.update(b"prior\0" + Path(prior).read_bytes())
     return h.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=8)
+def worker_code(prior: str | None) -> str:
+    """:func:`code_hash` of the checkout this process runs (once per process): each
+    result carries it, so a worker (a Ray node) of other code is caught."""
+    return code_hash(ROOT, prior)
 
 
 def _git(root: Path, *args: str) -> str | None:
@@ -271,6 +279,10 @@ def run_jobs(jobs: list[dict], phase: str, fn: Callable[[dict], dict], store: Re
             todo.setdefault(same(j), []).append(n)
 
     def finished(idx: list[int], r: dict) -> None:
+        if store is not None and r.get("code", store.ident["code"]) != store.ident["code"]:
+            raise RefusedResults(f"a worker ran other code (code {r['code']}) than this run "
+                                 f"({describe(store.ident)}): every node needs this checkout "
+                                 "at the same path, unchanged")
         for n in idx:
             rn = {**r, "label": jobs[n]["label"], "settings": jobs[n]["settings"]}
             new[keys[n]] = rn

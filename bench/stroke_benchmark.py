@@ -257,8 +257,8 @@ def job(a: dict) -> dict:
                                  "group")},
             "status": status, "strokes": conf.strokes, "converged": status == "converged",
             "true_ok": bool(ok), "true_dx_cm": true_dx, "true_dheading_deg": true_dh,
-            "robot_s": conf.seconds, "wall_s": time.perf_counter() - t0,
-            "cpu_s": time.process_time() - c0}
+            "robot_s": conf.seconds, "code": _benchjobs.worker_code(a.get("prior")),
+            "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
 
 
 def same_run(a: dict) -> str:
@@ -584,6 +584,9 @@ def main(argv=None) -> int:
     path = args.resume or args.json
     if args.plan:
         return _plan(args, ident, path)
+    if args.heldout_seed is not None and not path:
+        ap.error("a held-out run saves its results as they finish: give --json FILE (and "
+                 "--resume FILE to continue it in a later session)")
     if args.heldout_seed is not None and not ident["clean"] and not args.allow_dirty:
         ap.error(f"the tree is not clean ({_benchjobs.describe(ident)}): commit before the "
                  "held-out run, so its results name the code they come from")

@@ -257,7 +257,7 @@ def test_a_held_out_run_from_a_dirty_tree_is_refused(monkeypatch, capsys):
     monkeypatch.setattr(sb, "held_out", never)
     monkeypatch.setattr(sb, "run_all", never)
     with pytest.raises(SystemExit):
-        sb.main(["--heldout-seed", "123456789", "--learners", "diagonal"])
+        sb.main(["--heldout-seed", "123456789", "--learners", "diagonal", "--json", "x"])
     assert "the tree is not clean" in capsys.readouterr().err
 
 
@@ -282,3 +282,23 @@ def test_a_real_run_resumes_to_the_same_results_and_ray_matches_local(tmp_path, 
         ray.shutdown()
     same, line = bj.compare(local, ray_file)
     assert same, line
+
+
+def test_a_worker_of_other_code_is_refused(tmp_path):
+    fake = _fake([])
+
+    def elsewhere(j):
+        return {**fake(j), "code": "ffffffffffffffff"}
+
+    with pytest.raises(bj.RefusedResults, match="a worker ran other code"):
+        bj.run_jobs([_job(1)], "t", elsewhere, bj.Results(tmp_path / "r", IDENT, []), 1,
+                    None, _same)
+    assert [ln["kind"] for ln in bj.read_lines(tmp_path / "r")] == ["run"]
+
+
+def test_a_held_out_run_must_save_its_results(monkeypatch, capsys):
+    monkeypatch.setattr(sb, "LEARNERS", dict(sb.LEARNERS))
+    monkeypatch.setattr(sb, "run_all", None)
+    with pytest.raises(SystemExit):
+        sb.main(["--heldout-seed", "123456789", "--learners", "diagonal"])
+    assert "give --json FILE" in capsys.readouterr().err
