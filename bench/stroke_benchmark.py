@@ -4,10 +4,25 @@
     # development, on tuning robots only (no held-out robot is touched):
     .venv/bin/python bench/stroke_benchmark.py --tuning-only --tune-robots 12 --workers 2
     # the final table (the held-out seed must be given, and written in BENCHMARKS.md first):
-    .venv/bin/python bench/stroke_benchmark.py --heldout-seed S --workers 2 --json out.json
-    # the same on a Ray cluster (``local``: a new local one), or the table of saved runs:
-    .venv/bin/python bench/stroke_benchmark.py --heldout-seed S --ray auto --json out.json
-    .venv/bin/python bench/stroke_benchmark.py --merge out.json [more.json ...]
+    .venv/bin/python bench/stroke_benchmark.py --heldout-seed S --workers 2 --json out.jsonl
+    # its jobs, how many are done and the CPU time of the rest (no job is run):
+    .venv/bin/python bench/stroke_benchmark.py --plan --heldout-seed S --json out.jsonl
+    # continue it in a later session (only on unchanged code), or the same on Ray:
+    .venv/bin/python bench/stroke_benchmark.py --heldout-seed S --workers 2 --resume out.jsonl
+    .venv/bin/python bench/stroke_benchmark.py --heldout-seed S --ray auto --json out.jsonl
+    # the table of saved runs; whether two runs (local and Ray) hold the same results:
+    .venv/bin/python bench/stroke_benchmark.py --merge out.jsonl [more.jsonl ...]
+    .venv/bin/python bench/stroke_benchmark.py --compare local.jsonl ray.jsonl
+
+**Saved runs** (``bench/_benchjobs.py``). ``--json FILE`` appends each job's result to
+FILE (JSON lines, fsync'd) as it finishes; when FILE exists only the jobs not yet in it
+run, so a run stopped at any point (a session's end, Ctrl-C, a killed process) loses at
+most the jobs under way. Every line names the code it came from (commit, clean tree, a
+hash of ``src/onearm`` and the bench files that decide results and of the prior file,
+the package versions): results of other code are refused, by a resume and by
+``--merge``, and a held-out run needs a committed tree (``--allow-dirty``: tests only).
+The held-out run's tuning jobs are the ``--tuning-only`` run's, so a development run of
+the same code and size in the same FILE is its first part.
 
 **Robots.** Robot ``i`` is the simulator's variant ``i`` with its own sensor noise and start
 pose, as in ``bench/crawl_learning.py`` (its ``make_robot``). Tuning robots are
@@ -41,6 +56,12 @@ fraction`` of each robot's best true dx within the heading tolerance, from
 the same tuning robots at the headline distance, per start setting; the one of fewest mean
 strokes is scored on the held-out robots. ``--tuning-only`` reports every candidate on the
 tuning robots instead (development figures, optimistic for every learner alike).
+onearm is tuned too (``onearm, tuned``: its defaults and its other rows' settings, as many
+candidates as each peer); the headline row is its shipped defaults, untuned. Each block
+ends with the bars of issue 17 for the defaults (>= 98 % converged, >= 98 % of those
+within tolerance in truth, no ``cannot_reach`` where a peer converged, fewer strokes than
+every peer with the paired interval above zero), and with start ``prior`` a table of
+every learner with and without it.
 """
 
 from __future__ import annotations
