@@ -302,3 +302,18 @@ def test_a_held_out_run_must_save_its_results(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         sb.main(["--heldout-seed", "123456789", "--learners", "diagonal"])
     assert "give --json FILE" in capsys.readouterr().err
+
+
+def test_plan_of_a_final_run_names_no_held_out_robot(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sb, "LEARNERS", dict(sb.LEARNERS))
+    costs = tmp_path / "costs.jsonl"
+    bj.run_jobs([_job(1)], "tuning", _fake([]), bj.Results(costs, IDENT, []), 1, None, _same)
+    monkeypatch.setattr(sb, "held_out", None)  # a plan without a seed never asks for one
+    assert sb.main(["--plan", "--robots", "3", "--robots-other", "2", "--tune-robots", "2",
+                    "--candidates", "2", "--starts", "user", "--learners", "diagonal",
+                    "--distances", "4", "limit", "--costs", str(costs)]) == 0
+    out = capsys.readouterr().out
+    assert "| diagonal rule | user | 4 | 0 | 4 | 0.2 | 0.00 |" in out  # tuning: 2 x 2
+    assert "| diagonal rule | user | 5 | 0 | 5 | 0.2 | 0.00 |" in out  # final: 3 + 2
+    assert "limit grids (each robot's best stroke) to compute: 2 (not measured)" in out
+    assert "0 of 9 jobs done" in out
