@@ -305,13 +305,16 @@ def run_jobs(jobs: list[dict], phase: str, fn: Callable[[dict], dict], store: Re
         for s, j in first.items():
             finished(todo[s], fn(j))
     else:
-        with ProcessPoolExecutor(workers) as pool:
+        pool = ProcessPoolExecutor(workers)
+        try:
             futs = {pool.submit(fn, j): s for s, j in first.items()}
             pending = set(futs)
             while pending:
                 ready, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in ready:
                     finished(todo[futs[f]], f.result())
+        finally:  # stopped (Ctrl-C, an error): the jobs not started are dropped, not run
+            pool.shutdown(wait=True, cancel_futures=True)
     return [done[k] if k in done else new[k] for k in keys]
 
 

@@ -317,3 +317,24 @@ def test_plan_of_a_final_run_names_no_held_out_robot(tmp_path, monkeypatch, caps
     assert "| diagonal rule | user | 5 | 0 | 5 | 0.2 | 0.00 |" in out  # final: 3 + 2
     assert "limit grids (each robot's best stroke) to compute: 2 (not measured)" in out
     assert "0 of 9 jobs done" in out
+
+
+def _all_fine(j):
+    return _fake([])(j)
+
+
+def _fails_at_2(j):
+    if j["robot"] == 2:
+        raise ValueError("job 2 failed")
+    return _fake([])(j)
+
+
+def test_a_failed_worker_job_keeps_the_finished_and_drops_the_rest(tmp_path):
+    path = tmp_path / "r.jsonl"
+    jobs = [_job(i) for i in range(40)]
+    with pytest.raises(ValueError, match="job 2 failed"):
+        bj.run_jobs(jobs, "t", _fails_at_2, bj.Results(path, IDENT, []), 2, None, _same)
+    saved = [ln["result"]["robot"] for ln in bj.read_lines(path) if ln["kind"] == "result"]
+    assert 2 not in saved and len(saved) < 40
+    out = bj.run_jobs(jobs, "t", _all_fine, bj.Results(path, IDENT, []), 2, None, _same)
+    assert [r["robot"] for r in out] == list(range(40))
