@@ -193,7 +193,7 @@ def _run_onearm(robot, settings: dict, robot_id: int, seed: int, goal, start: st
             path = Path(tmp) / "start.json"
             if start == "user":  # the network fitted to the user's stroke at its input
                 from onearm.baselines.common import USER_START
-                from onearm.learner.explore import fit_outputs
+                from onearm.learner.strategies.fit import fit_outputs
                 from onearm.studies.batched import initial
 
                 net, x = initial(int(d.get("hidden", 20)), d["seed"])
