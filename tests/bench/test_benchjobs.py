@@ -338,3 +338,18 @@ def test_a_failed_worker_job_keeps_the_finished_and_drops_the_rest(tmp_path):
     assert 2 not in saved and len(saved) < 40
     out = bj.run_jobs(jobs, "t", _all_fine, bj.Results(path, IDENT, []), 2, None, _same)
     assert [r["robot"] for r in out] == list(range(40))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start", ["nothing", "user"])
+def test_every_row_runs_from_every_start(start):
+    """Each learner's job, 3 strokes on a tuning robot: it runs and scores (the rows of
+    onearm once crashed from the user's stroke, unseen until a long run)."""
+    for label, (kind, _, cands) in sb.LEARNERS.items():
+        if kind == "prior_curve":
+            continue
+        r = sb.job(dict(_job(sb.TUNE_BASE + 1, label, cands[-1], start), budget=3))
+        assert r["strokes"] <= 3, (label, r["strokes"])
+        assert r["status"] in ("converged", "budget", "cannot_reach", "not_converged") or \
+            r["status"].startswith("refused: "), (label, r["status"])
+        assert r["code"] == bj.worker_code(None)
