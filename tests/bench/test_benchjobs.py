@@ -263,11 +263,12 @@ def test_a_held_out_run_from_a_dirty_tree_is_refused(monkeypatch, capsys):
 
 @pytest.mark.slow
 def test_a_real_run_resumes_to_the_same_results_and_ray_matches_local(tmp_path, monkeypatch):
-    """Two diagonal-rule jobs on two tuning robots (at most 10 strokes each): saved, resumed with
-    nothing to do, then the same jobs on a new local Ray instance, compared exactly."""
+    """The diagonal rule and onearm's defaults on two tuning robots (at most 10 strokes
+    each): saved, resumed with nothing to do, then the same jobs on a new local Ray
+    instance, compared exactly."""
     monkeypatch.setattr(sb, "LEARNERS", dict(sb.LEARNERS))
     args = ["--tuning-only", "--tune-robots", "2", "--candidates", "1", "--starts", "user",
-            "--learners", "diagonal", "--budget", "10", "--workers", "1", "--figure", str(tmp_path / "f.png")]
+            "--learners", "diagonal", "onearm, defaults", "--budget", "10", "--workers", "1", "--figure", str(tmp_path / "f.png")]
     local, ray_file = tmp_path / "local.jsonl", tmp_path / "ray.jsonl"
     assert sb.main(args + ["--json", str(local)]) == 0
     n = len(bj.read_lines(local))
