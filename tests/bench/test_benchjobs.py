@@ -354,3 +354,22 @@ def test_every_row_runs_from_every_start(start):
         assert r["status"] in ("converged", "budget", "cannot_reach", "not_converged") or \
             r["status"].startswith("refused: "), (label, r["status"])
         assert r["code"] == bj.worker_code(None)
+
+
+def test_plan_calibrate_prices_with_one_job_per_learner_and_start(monkeypatch, capsys):
+    monkeypatch.setattr(sb, "LEARNERS", dict(sb.LEARNERS))
+    ran = []
+
+    def fake_run_all(jobs, args, phase="tuning", store=None):
+        ran.extend((j["label"], j["start"], j["robot"], json.dumps(j["settings"]))
+                   for j in jobs)
+        return [{**_all_fine(j), "cpu_s": 3.0} for j in jobs]
+
+    monkeypatch.setattr(sb, "run_all", fake_run_all)
+    assert sb.main(["--plan", "--calibrate", "--tuning-only", "--tune-robots", "3",
+                    "--starts", "nothing", "user", "--learners", "TPE", "grid"]) == 0
+    assert sorted(ran) == sorted((lb, st, sb.TUNE_BASE, json.dumps(sb.LEARNERS[lb][2][0]))
+                                 for lb in ("TPE", "grid then refine")
+                                 for st in ("nothing", "user"))
+    out = capsys.readouterr().out
+    assert "| TPE | nothing | 12 | 0 | 12 | 3.0 | 0.01 |" in out
