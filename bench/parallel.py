@@ -23,19 +23,24 @@ BENCH = Path(__file__).resolve().parent
 ROOT = BENCH.parent
 
 
+def connect_ray(address: str):
+    """The ``ray`` module, connected to the cluster at ``address`` (as ``onearm sweep
+    --ray``); a local cluster's workers are given ``src/`` and ``bench/`` on their path."""
+    from onearm.cli.sweep import _connect_ray
+    from onearm.errors import require
+
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        [str(ROOT / "src"), str(BENCH)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
+    _connect_ray(address)
+    return require("ray", "ray")
+
+
 def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int = 1,
              ray_address: str | None = None) -> list[Any]:
     """``[fn(j) for j in jobs]``: on Ray at ``ray_address`` if given, else on ``workers``
     local processes (1: in this process)."""
     if ray_address:
-        from onearm.cli.sweep import _connect_ray
-        from onearm.errors import require
-
-        os.environ["PYTHONPATH"] = os.pathsep.join(  # a local cluster's workers find bench/
-            [str(ROOT / "src"), str(BENCH)]
-            + [p for p in [os.environ.get("PYTHONPATH")] if p])
-        _connect_ray(ray_address)
-        ray = require("ray", "ray")
+        ray = connect_ray(ray_address)
         remote = ray.remote(fn)
         return ray.get([remote.remote(j) for j in jobs])
     if workers <= 1:
