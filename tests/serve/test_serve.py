@@ -32,7 +32,7 @@ from onearm.config import load_json_config  # noqa: E402
 from onearm.errors import HardwareError  # noqa: E402
 from onearm.learner.loop import train  # noqa: E402
 from onearm.records import RunLog, lock_holder, mark_stopped, read_rows  # noqa: E402
-from onearm.reports.records import Tail  # noqa: E402
+from onearm.reports.records import LineTooLong, Tail  # noqa: E402
 from onearm.serve.app import Hosts, create_app  # noqa: E402
 from onearm.serve.state import RunList, RunWatch, run_state  # noqa: E402
 
@@ -217,20 +217,32 @@ def test_a_hardware_fault_leaves_a_marker_and_exit_4(tmp_path, monkeypatch, caps
 def test_tail_reads_only_new_complete_lines_and_restarts_on_a_new_file(tmp_path):
     p = tmp_path / "f"
     t = Tail(p)
-    assert t.read() == ([], False)
+    assert t.read() == ([], False, False)
     p.write_bytes(b"a,1\nb,2\nc,")
-    assert t.read() == ([b"a,1", b"b,2"], False)
-    assert t.read() == ([], False)
+    assert t.read() == ([b"a,1", b"b,2"], False, False)
+    assert t.read() == ([], False, False)
     with open(p, "ab") as f:
         f.write(b"3\nd,4\n")
-    assert t.read() == ([b"c,3", b"d,4"], False)
+    assert t.read() == ([b"c,3", b"d,4"], False, False)
     with open(p, "ab") as f:
         f.write(b"x" * 200_000 + b"\n" + b"last\n" + b"torn")
-    assert t.read(keep_last_only=True) == ([b"last"], False)
+    assert t.read(keep_last_only=True) == ([b"last"], False, False)
     tmp = tmp_path / "g"
     tmp.write_bytes(b"new\n")
     os.replace(tmp, p)  # how a resume repairs the records
-    assert t.read() == ([b"new"], True)
+    assert t.read() == ([b"new"], True, False)
+
+
+def test_tail_reads_a_chunk_at_a_time_through_its_opener(tmp_path):
+    p = tmp_path / "f"
+    p.write_bytes(b"ab\ncd\nef\n" + b"x" * 9 + b"\n")
+    opened = []
+    t = Tail(p, opener=lambda: opened.append(1) or open(p, "rb"), chunk_bytes=8)
+    assert t.read() == ([b"ab", b"cd"], False, True)  # 8 bytes: "ab\ncd\nef"
+    assert t.read() == ([b"ef"], False, True)
+    with pytest.raises(LineTooLong, match="over 8 bytes"):
+        t.read()  # 8 bytes of x without a newline
+    assert len(opened) == 3
 
 
 def test_watch_sends_rows_once_and_skips_a_torn_line(tmp_path, finished):

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 from onearm.errors import BadInput
 from onearm.records import CONFIG, CSV, NETS, RESULT, read_rows
@@ -94,26 +96,38 @@ def floats(rows: list[dict[str, str]], col: str) -> list[float]:
     return [float(r[col]) if r.get(col, "") != "" else math.nan for r in rows]
 
 
+class LineTooLong(ValueError):
+    """A line longer than a :class:`Tail`'s ``chunk_bytes``."""
+
+
 class Tail:
     """Reads the complete lines appended to a growing file since the last call, without
     reading a byte twice; a torn last line waits until its newline arrives. A file replaced
     (another inode) or cut shorter (a run's records repaired when it is resumed) is read
-    again from its start, and :meth:`read` says so."""
+    again from its start, and :meth:`read` says so.
 
-    def __init__(self, path: Path):
+    ``opener`` opens the file for reading in binary (default ``open(path, "rb")``; the live
+    page's opens it inside the run folder, refusing links); ``chunk_bytes`` caps the bytes
+    one call reads (None: all that is there)."""
+
+    def __init__(self, path: Path, opener: Callable[[], BinaryIO] | None = None,
+                 chunk_bytes: int | None = None):
         self.path = path
+        self.opener = opener or (lambda: open(self.path, "rb"))
+        self.chunk_bytes = chunk_bytes
         self.offset = 0
         self.ino: int | None = None
 
-    def read(self, keep_last_only: bool = False) -> tuple[list[bytes], bool]:
-        """(new complete lines, restarted). With ``keep_last_only`` only the last new
-        line is returned (read backwards from the end: the rest is skipped unread)."""
+    def read(self, keep_last_only: bool = False) -> tuple[list[bytes], bool, bool]:
+        """(new complete lines, restarted, more to read: the chunk was full). With
+        ``keep_last_only`` only the last new line is returned (read backwards from the
+        end: the rest is skipped unread). LineTooLong if a chunk holds no newline."""
         try:
-            f = open(self.path, "rb")
+            f = self.opener()
         except FileNotFoundError:
             restarted = self.ino is not None
             self.offset, self.ino = 0, None
-            return [], restarted
+            return [], restarted, False
         with f:
             st = os.fstat(f.fileno())
             restarted = self.ino is not None and (st.st_ino != self.ino
@@ -121,30 +135,34 @@ class Tail:
             if restarted or self.ino is None:
                 self.offset, self.ino = 0, st.st_ino
             if st.st_size == self.offset:
-                return [], restarted
+                return [], restarted, False
             if keep_last_only:
-                return last_line(f, self.offset, st.st_size, self), restarted
+                return self._last_line(f, st.st_size), restarted, False
+            want = st.st_size - self.offset
             f.seek(self.offset)
-            data = f.read(st.st_size - self.offset)
+            data = f.read(want if self.chunk_bytes is None else min(self.chunk_bytes, want))
+        full = len(data) == self.chunk_bytes
         end = data.rfind(b"\n") + 1
+        if end == 0 and full:
+            raise LineTooLong(f"{self.path.name} has a line over {self.chunk_bytes} bytes")
         self.offset += end
-        return data[:end].splitlines(), restarted
+        return data[:end].splitlines(), restarted, full
 
-
-def last_line(f, start: int, size: int, tail: Tail) -> list[bytes]:
-    """The last complete line in bytes [start, size) of ``f``; moves ``tail.offset``
-    past it."""
-    block, pos, buf = 1 << 16, size, b""
-    while pos > start:  # find the last newline, then the one before it
-        step = min(block, pos - start)
-        pos -= step
-        f.seek(pos)
-        buf = f.read(step) + buf
-        last = buf.rfind(b"\n")
-        if last < 0:
-            continue
-        prev = buf.rfind(b"\n", 0, last)
-        if prev >= 0 or pos == start:
-            tail.offset = pos + last + 1
-            return [buf[prev + 1:last]]
-    return []
+    def _last_line(self, f: BinaryIO, size: int) -> list[bytes]:
+        """The last complete line in bytes [offset, size) of ``f``; moves the offset past
+        it."""
+        start = self.offset
+        block, pos, buf = 1 << 16, size, b""
+        while pos > start:  # find the last newline, then the one before it
+            step = min(block, pos - start)
+            pos -= step
+            f.seek(pos)
+            buf = f.read(step) + buf
+            last = buf.rfind(b"\n")
+            if last < 0:
+                continue
+            prev = buf.rfind(b"\n", 0, last)
+            if prev >= 0 or pos == start:
+                self.offset = pos + last + 1
+                return [buf[prev + 1:last]]
+        return []

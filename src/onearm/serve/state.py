@@ -48,7 +48,7 @@ from onearm.reports.pose import (
     pose_of_angles,
     side_views,
 )
-from onearm.reports.records import last_line
+from onearm.reports.records import LineTooLong, Tail
 from onearm.reports.run_report import PAPER_ROWS, summary, table_cells, table_columns
 
 #: Files of a run's report/ folder the page shows (made by onearm report / animate).
@@ -412,45 +412,29 @@ def stroke_view(rec: dict[str, Any], row: dict[str, str] | None) -> dict[str, An
             "plate_m": PLATE_XY}
 
 
-class Follow:
-    """The complete lines appended to one of a run's growing records since the last call,
-    never a byte twice, at most CHUNK_BYTES a call; opened with :func:`open_in_run`. A file
-    replaced (another inode) or cut shorter (records repaired on resume) is read again
-    from its start."""
+class Follow(Tail):
+    """The complete lines appended to one of a run's growing records since the last call
+    (:class:`onearm.reports.records.Tail`), at most CHUNK_BYTES a call, opened with
+    :func:`open_in_run`; Damaged for a link, a special file or a line over CHUNK_BYTES."""
 
     def __init__(self, folder: Path, name: str):
+        super().__init__(folder / name, self._open, CHUNK_BYTES)
         self.folder, self.name = folder, name
-        self.offset = 0
-        self.ino: int | None = None
 
-    def read(self, keep_last_only: bool = False) -> tuple[list[bytes], bool, bool]:
-        """(new complete lines, restarted, more to read). With ``keep_last_only`` only the
-        last new line (read backwards from the end: the rest is skipped unread)."""
+    def _open(self) -> BinaryIO:
         try:
-            f = open_in_run(self.folder, self.name)
+            return open_in_run(self.folder, self.name)
         except FileNotFoundError:
-            restarted = self.ino is not None
-            self.offset, self.ino = 0, None
-            return [], restarted, False
+            raise
         except OSError as exc:
             raise Damaged(f"{self.name} {_why(exc)}") from None
-        with f:
-            st = os.fstat(f.fileno())
-            restarted = self.ino is not None and (st.st_ino != self.ino
-                                                  or st.st_size < self.offset)
-            if restarted or self.ino is None:
-                self.offset, self.ino = 0, st.st_ino
-            if st.st_size == self.offset:
-                return [], restarted, False
-            if keep_last_only:
-                return last_line(f, self.offset, st.st_size, self), restarted, False
-            f.seek(self.offset)
-            data = f.read(min(CHUNK_BYTES, st.st_size - self.offset))
-        end = data.rfind(b"\n") + 1
-        if end == 0 and len(data) == CHUNK_BYTES:
-            raise Damaged(f"{self.name} has a line over {CHUNK_BYTES} bytes: not onearm's")
-        self.offset += end
-        return data[:end].splitlines(), restarted, len(data) == CHUNK_BYTES
+
+    def read(self, keep_last_only: bool = False) -> tuple[list[bytes], bool, bool]:
+        try:
+            return super().read(keep_last_only)
+        except LineTooLong:
+            raise Damaged(f"{self.name} has a line over {self.chunk_bytes} bytes: not "
+                          "onearm's") from None
 
 
 class RunWatch:
