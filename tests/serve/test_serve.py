@@ -11,7 +11,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -20,130 +19,28 @@ pytest.importorskip("starlette", reason="needs the serve extra: pip install 'one
 pytest.importorskip("uvicorn", reason="needs the serve extra: pip install 'onearm[serve]'")
 httpx = pytest.importorskip("httpx", reason="needs httpx (the test extra)")
 
-import warnings  # noqa: E402
-
-with warnings.catch_warnings():  # starlette's note about httpx's successor
-    warnings.simplefilter("ignore")
-    from starlette.testclient import TestClient  # noqa: E402
+from servetools import (  # noqa: E402
+    TOKEN,
+    Replay,
+    end,
+    make_run,
+    start_long,
+    wait_for,
+)
 
 from onearm.cli.main import main  # noqa: E402
-from onearm.cli.serve import Server, bind  # noqa: E402
+from onearm.cli.serve import bind  # noqa: E402
 from onearm.config import load_json_config  # noqa: E402
 from onearm.errors import HardwareError  # noqa: E402
-from onearm.learner.loop import train  # noqa: E402
 from onearm.records import RunLog, lock_holder, mark_stopped, read_rows  # noqa: E402
 from onearm.reports.records import LineTooLong, Tail  # noqa: E402
-from onearm.serve.app import Hosts, create_app  # noqa: E402
 from onearm.serve.state import RunList, RunWatch, run_state  # noqa: E402
-
-TOKEN = "test-token-123"
-#: A kinematic run that goes on for minutes (tiny learning rate, tiny tolerance): for Stop.
-LONG = ["train", "--hidden", "2", "--lr", "0.0005", "--tolerance", "0.00001",
-        "--max-generations", "100000000", "--quiet"]
-
-
-# -- helpers shared with test_serve_browser.py ----------------------------------------------
-def make_run(folder: Path, generations: int = 12, **settings) -> Path:
-    """A real finished run, made in-process (by default the paper's Case 1 on the
-    kinematic robot)."""
-    from onearm.config import RunConfig
-
-    case1 = {"hidden": 2, "lr": 0.8, "tolerance": 1.0}
-    cfg = RunConfig.from_dict({**(case1 if settings.get("task", "target") == "target" else {}),
-                               "max_generations": generations, **settings})
-    train(cfg, folder)
-    return folder
-
-
-class Replay:
-    """Writes a finished run's generations again into a new folder with the real RunLog,
-    one :meth:`step` at a time: a training run at the pace the test chooses."""
-
-    def __init__(self, source: Path, folder: Path):
-        self.source, self.folder = source, folder
-        meta = json.loads((source / "config.json").read_text())
-        self.rows = read_rows(source)
-        self.records = [json.loads(x) for x in (source / "networks.jsonl").read_text().splitlines()]
-        self.log = RunLog.create(folder, load_json_config(source / "config.json"),
-                                 meta["columns"])
-        self.done = 0
-
-    def step(self, n: int = 1) -> int:
-        for _ in range(n):
-            self.log.append(self.rows[self.done], self.records[self.done])
-            self.done += 1
-        return self.done
-
-    def finish(self) -> None:
-        while self.done < len(self.rows):
-            self.step()
-        self.log.write_result(json.loads((self.source / "result.json").read_text()))
-        self.log.close()
-
-    def close(self) -> None:
-        self.log.close()
-
-
-def wait_for(predicate, timeout: float = 20.0, what: str = "condition"):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = predicate()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def tree(root: Path) -> dict[str, tuple]:
     """Every file under root with its size, mtime and bytes (to show nothing changed)."""
     return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns, p.read_bytes())
             for p in sorted(root.rglob("*")) if p.is_file() and not p.is_symlink()}
-
-
-def start_long(runs: Path, name: str, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "onearm", *LONG, "--out", str(runs / name),
-                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def end(proc: subprocess.Popen, run_dir: Path | None = None) -> None:
-    """Stop a training process (and any process that resumed ``run_dir``)."""
-    if run_dir is not None and (pid := lock_holder(run_dir)) not in (None, proc.pid):
-        os.kill(pid, signal.SIGINT)
-        wait_for(lambda: lock_holder(run_dir) is None, what="the resumed run to stop")
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=30)
-
-
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("src") / "done", generations=12)
-
-
-@pytest.fixture
-def runs(tmp_path, finished) -> Path:
-    root = tmp_path / "runs"
-    root.mkdir()
-    shutil.copytree(finished, root / "done")
-    return root
-
-
-@pytest.fixture
-def client(runs):
-    with TestClient(create_app(runs, TOKEN, hosts=Hosts(["testserver"])),
-                    raise_server_exceptions=False) as c:
-        yield c
-
-
-@pytest.fixture
-def live(runs):
-    server = Server(runs, None, bind("127.0.0.1", 0), "127.0.0.1").start()
-    yield server
-    server.stop()
 
 
 # -- states --------------------------------------------------------------------------------------
@@ -377,21 +274,6 @@ def test_get_never_changes_a_file(client, runs, finished):
 
 
 # -- server-sent events on a real server ---------------------------------------------------------
-def sse_events(response, wanted: int, timeout: float = 20.0):
-    """Read events from an open SSE response until ``wanted`` have come."""
-    out, kind, end = [], None, time.monotonic() + timeout
-    for line in response.iter_lines():
-        if line.startswith("event: "):
-            kind = line[7:]
-        elif line.startswith("data: "):
-            out.append((kind, json.loads(line[6:])))
-            if len(out) >= wanted:
-                return out
-        if time.monotonic() > end:
-            break
-    return out
-
-
 def test_events_bring_each_new_generation(live, runs, finished):
     rep = Replay(finished, runs / "going")
     base = live.url.split("/?")[0]

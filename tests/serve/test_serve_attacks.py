@@ -21,57 +21,20 @@ pytest.importorskip("starlette", reason="needs the serve extra: pip install 'one
 pytest.importorskip("uvicorn", reason="needs the serve extra: pip install 'onearm[serve]'")
 httpx = pytest.importorskip("httpx", reason="needs httpx (the test extra)")
 
-import warnings  # noqa: E402
-
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")
-    from starlette.testclient import TestClient  # noqa: E402
-
-from test_serve import Replay, make_run, sse_events, wait_for  # noqa: E402
+from servetools import (  # noqa: E402
+    TOKEN,
+    Replay,
+    base,
+    sse_events,
+    wait_for,
+)
 
 import onearm.serve.http as http  # noqa: E402
 import onearm.serve.state as state  # noqa: E402
 from onearm.cli.serve import Server, bind  # noqa: E402
 from onearm.records import mark_stopped, read_rows  # noqa: E402
-from onearm.serve.app import Hosts, create_app  # noqa: E402
+from onearm.serve.app import Hosts  # noqa: E402
 from onearm.serve.state import RunList, RunWatch, run_state  # noqa: E402
-
-TOKEN = "test-token-123"
-
-
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("src") / "done", generations=12)
-
-
-@pytest.fixture
-def runs(tmp_path, finished) -> Path:
-    root = tmp_path / "runs"
-    root.mkdir()
-    shutil.copytree(finished, root / "done")
-    return root
-
-
-def client_for(runs: Path, *hosts: str) -> TestClient:
-    return TestClient(create_app(runs, TOKEN, hosts=Hosts(hosts or ("testserver",))),
-                      raise_server_exceptions=False)
-
-
-@pytest.fixture
-def client(runs):
-    with client_for(runs) as c:
-        yield c
-
-
-@pytest.fixture
-def live(runs):
-    server = Server(runs, None, bind("127.0.0.1", 0), "127.0.0.1").start()
-    yield server
-    server.stop()
-
-
-def base(server) -> str:
-    return server.url.split("/?")[0]
 
 
 def raw(server, request: bytes, timeout: float = 10.0) -> bytes:

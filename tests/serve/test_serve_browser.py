@@ -24,7 +24,7 @@ if not os.access(CHROMIUM, os.X_OK):
     pytest.skip("needs the chromium browser: apt-get install chromium (scripts/test installs "
                 "it when run as root)", allow_module_level=True)
 
-from test_serve import Replay, end, make_run, start_long, wait_for  # noqa: E402
+from servetools import Replay, base, end, make_run, start_long, wait_for  # noqa: E402
 
 from onearm.cli.serve import Server, bind  # noqa: E402
 from onearm.records import lock_holder, mark_stopped  # noqa: E402
@@ -46,27 +46,13 @@ def browser():
         b.close()
 
 
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory) -> Path:
-    return make_run(tmp_path_factory.mktemp("src") / "done", generations=12)
-
-
 @pytest.fixture
 def runs(tmp_path) -> Path:
+    """An empty runs folder (the conftest's holds a finished run): each test puts in it
+    the runs it shows."""
     root = tmp_path / "runs"
     root.mkdir()
     return root
-
-
-@pytest.fixture
-def live(runs):
-    server = Server(runs, None, bind("127.0.0.1", 0), "127.0.0.1").start()
-    yield server
-    server.stop()
-
-
-def base(server) -> str:
-    return server.url.split("/?")[0]
 
 
 def open_page(browser, url: str, init_script: str | None = None, width: int = 1280):
