@@ -43,7 +43,6 @@ def test_straight_ahead_is_only_crawling():
     assert seq == ["crawl"] * 10 and d < 3
 
 
-@pytest.mark.slow
 def test_goal_to_the_right_turns_then_crawls_and_is_reached(tmp_path):
     r = reach(StrokeRobot(noise=0.05), (40.0, -25.0), 3.0, CRAWL, TURN, tmp_path / "r", 200, {})
     assert r["status"] == "reached" and r["true_distance_cm"] < 3.5
@@ -52,10 +51,53 @@ def test_goal_to_the_right_turns_then_crawls_and_is_reached(tmp_path):
     assert json.loads((tmp_path / "r" / "result.json").read_text())["status"] == "reached"
 
 
-@pytest.mark.slow
 def test_goal_to_the_left_of_a_right_turning_robot_goes_round(tmp_path):
     r = reach(StrokeRobot(), (10.0, 20.0), 3.0, CRAWL, TURN, tmp_path / "r", 300, {})
     assert r["status"] == "reached" and r["strokes"] > 60  # a loop of the turning circle
+
+
+def _plan_one_at_a_time(pose, goal, tolerance_cm, crawl, turn, max_strokes):
+    """What :func:`plan` decides, every crawl^m turn^k crawl^n tried in turn (m, then k)."""
+    from onearm.reach import _chain
+    from onearm.robots.pose import compose, rotate
+
+    goal = np.asarray(goal, dtype=float)
+    crawls = _chain(crawl, max_strokes)
+    k_max = 0
+    if turn is not None and abs(turn.dheading_deg) > 1e-3:
+        k_max = min(max_strokes, int(np.ceil(360.0 / abs(turn.dheading_deg))) + 1)
+    turns = _chain(turn, k_max) if turn is not None else np.zeros((1, 3))
+    start = np.array([pose.x, pose.y, np.radians(pose.heading)])
+    best, best_len = ([], pose.distance(goal)), None
+    for m in range(0, min(max_strokes, 20) + 1 if k_max else 1):
+        for k in range(0, k_max + 1):
+            b = compose(compose(start, crawls[m]), turns[k])
+            d = np.hypot(*(b[:2] + rotate(b[2], crawls[:, :2]) - goal).T)
+            total = m + k + np.arange(max_strokes + 1)
+            ok = (d <= 0.8 * tolerance_cm) & (total <= max_strokes) & (total > 0)
+            if ok.any():
+                n = int(np.argmax(ok))
+                if best_len is None or m + k + n < best_len:
+                    best_len, best = m + k + n, (["crawl"] * m + ["turn"] * k + ["crawl"] * n,
+                                                 float(d[n]))
+            elif best_len is None:
+                i = int(np.argmin(np.where(total <= max_strokes, d, np.inf)))
+                if d[i] < best[1] - 0.05:
+                    best = (["crawl"] * m + ["turn"] * k + ["crawl"] * i, float(d[i]))
+    return best
+
+
+def test_the_plan_is_the_one_of_trying_every_sequence_in_turn():
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        crawl = LearnedStroke([1.0, 2.0], *rng.uniform([-1, -1, -5], [6, 1, 5]))
+        turn = [None, LearnedStroke([2.0, 1.0], *rng.uniform([-1, -1, -30], [2, 1, 30]))][
+            int(rng.random() < 0.8)]
+        pose = Pose(*rng.uniform([-20, -30, -180], [40, 30, 180]))
+        goal = tuple(rng.uniform([-50, -50], [80, 50]))
+        tol, n = float(rng.choice([0.5, 2.0, 5.0])), int(rng.choice([0, 1, 3, 10, 40]))
+        want = _plan_one_at_a_time(pose, goal, tol, crawl, turn, n)
+        assert plan(pose, goal, tol, crawl, turn, n) == want  # to the bit
 
 
 def test_without_a_turn_stroke_it_says_why(tmp_path):

@@ -166,25 +166,37 @@ def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
         k_max = min(max_strokes, int(math.ceil(360.0 / abs(turn.dheading_deg))) + 1)
     turns = _chain(turn, k_max) if turn is not None else np.zeros((1, 3))
     start = np.array([pose.x, pose.y, math.radians(pose.heading)])
-    best: tuple[list[str], float] = ([], pose.distance(goal))
-    best_len = None
+    # For each m, every k and n at once. Once a plan ends within the tolerance, only shorter
+    # ones are looked for; until then, the nearest plan of each (m, k) is kept.
+    found: tuple[int, list[str], float] | None = None  # (strokes, plan, distance)
+    closest = []  # (m, k, n, distance) of the nearest plan of each m, k, in their order
     for m in range(0, min(n_max, 20) + 1 if k_max else 1):
-        a = compose(start, crawls[m])
-        for k in range(0, k_max + 1):
-            b = compose(a, turns[k])
-            ends = b[:2] + rotate(b[2], crawls[:, :2])  # then n = 0..n_max crawls
-            d = np.hypot(*(ends - goal).T)
-            total = m + k + np.arange(n_max + 1)
-            ok = (d <= 0.8 * tolerance_cm) & (total <= max_strokes) & (total > 0)
-            if ok.any():
-                n = int(np.argmax(ok))  # fewest crawls that end within the tolerance
-                if best_len is None or m + k + n < best_len:
-                    best_len = m + k + n
-                    best = (["crawl"] * m + ["turn"] * k + ["crawl"] * n, float(d[n]))
-            elif best_len is None:
-                i = int(np.argmin(np.where(total <= max_strokes, d, np.inf)))
-                if d[i] < best[1] - 0.05:
-                    best = (["crawl"] * m + ["turn"] * k + ["crawl"] * i, float(d[i]))
+        size = n_max + 1 if found is None else found[0] - m  # k and n below it
+        if size <= 0:
+            break
+        tk, cn = turns[:size], crawls[:size]
+        b = compose(compose(start, crawls[m]), tk)  # after crawl^m turn^k, for each k
+        ends = b[:, None, :2] + rotate(b[:, 2], cn[:, :2])  # then crawl^n: (k, n, xy)
+        d = np.hypot(ends[..., 0] - goal[0], ends[..., 1] - goal[1])
+        ks = np.arange(len(tk))
+        total = m + ks[:, None] + np.arange(len(cn))
+        fits = total <= max_strokes
+        ok = (d <= 0.8 * tolerance_cm) & fits & (total > 0)
+        n = np.argmax(ok, axis=1)  # the fewest crawls that end within the tolerance
+        hit = ok[ks, n]
+        k = int(np.argmin(np.where(hit, ks + n, n_max + len(ks))))  # the first shortest
+        if hit[k] and (found is None or m + k + n[k] < found[0]):
+            found = (m + k + int(n[k]), ["crawl"] * m + ["turn"] * k + ["crawl"] * int(n[k]),
+                     float(d[k, n[k]]))
+        if found is None:
+            i = np.argmin(np.where(fits, d, np.inf), axis=1)
+            closest += zip([m] * len(ks), ks.tolist(), i.tolist(), d[ks, i].tolist())
+    if found is not None:
+        return found[1], found[2]
+    best: tuple[list[str], float] = ([], pose.distance(goal))
+    for m, k, i, dist in closest:  # the nearest, each nearer by over 0.05 cm than the last
+        if dist < best[1] - 0.05:
+            best = (["crawl"] * m + ["turn"] * k + ["crawl"] * i, dist)
     return best
 
 
