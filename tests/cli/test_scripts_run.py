@@ -1,9 +1,9 @@
 """scripts/run: run folders of their own, one set-up per machine."""
 
 import os
+import shutil
 import subprocess
 import sys
-
 
 from clitools import ROOT, one_line, run
 
@@ -32,20 +32,41 @@ def test_scripts_run_uses_a_folder_of_its_own():
 
 
 # -- scripts/run installs what a command needs ----------------------------------------------
+def _script(path, text):
+    """An executable shell script at ``path``."""
+    path.write_text(text)
+    path.chmod(0o755)
+
+
 def _fake_venv(tmp_path):
     """A stand-in environment: pip and onearm log their calls; python runs the rest (the
     stamp check of scripts/_venv.sh) with this interpreter."""
     venv = tmp_path / "venv"
     (venv / "bin").mkdir(parents=True)
     log = tmp_path / "log"
-    (venv / "bin" / "python").write_text(
-        "#!/bin/sh\n"
-        f"if [ \"$1\" = -m ]; then echo python \"$@\" >> {log}; exit 0; fi\n"
-        f"exec {sys.executable} \"$@\"\n")
-    (venv / "bin" / "onearm").write_text(f"#!/bin/sh\necho onearm \"$@\" >> {log}\n")
-    for exe in ("python", "onearm"):
-        (venv / "bin" / exe).chmod(0o755)
+    _script(venv / "bin" / "python",
+            "#!/bin/sh\n"
+            f"if [ \"$1\" = -m ]; then echo python \"$@\" >> {log}; exit 0; fi\n"
+            f"exec {sys.executable} \"$@\"\n")
+    _script(venv / "bin" / "onearm", f"#!/bin/sh\necho onearm \"$@\" >> {log}\n")
     return venv, log
+
+
+def _stand_in_venv(tmp_path, onearm):
+    """An environment whose python does nothing and whose onearm is the script ``onearm``."""
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    _script(venv / "bin" / "python", "#!/bin/sh\nexit 0\n")
+    _script(venv / "bin" / "onearm", onearm)
+    return venv
+
+
+def _copy_of_the_repo(tmp_path):
+    """scripts/ and pyproject.toml copied into tmp_path/repo, to be changed by the test."""
+    repo = tmp_path / "repo"
+    shutil.copytree(ROOT / "scripts", repo / "scripts")
+    shutil.copy(ROOT / "pyproject.toml", repo / "pyproject.toml")
+    return repo
 
 
 def _installs(log):
@@ -108,11 +129,7 @@ def test_robot_pi_without_emulate_on_a_fresh_desktop_installs_the_pis_set(tmp_pa
 
 
 def test_a_changed_pyproject_installs_once_more(tmp_path):
-    import shutil
-
-    repo = tmp_path / "repo"
-    shutil.copytree(ROOT / "scripts", repo / "scripts")
-    shutil.copy(ROOT / "pyproject.toml", repo / "pyproject.toml")
+    repo = _copy_of_the_repo(tmp_path)
     venv, log = _fake_venv(tmp_path)
     for _ in range(2):
         _run_script(venv, ["train", "--help"], tmp_path / "no", repo)
@@ -155,21 +172,12 @@ def test_the_desktop_set_brings_what_its_commands_need():
 
 
 def test_ctrl_c_in_the_report_step_of_the_main_job_says_what_to_do(tmp_path):
-    import shutil
-
-    repo = tmp_path / "repo"
-    shutil.copytree(ROOT / "scripts", repo / "scripts")
-    shutil.copy(ROOT / "pyproject.toml", repo / "pyproject.toml")
-    venv = tmp_path / "venv"
-    (venv / "bin").mkdir(parents=True)
-    (venv / "bin" / "python").write_text("#!/bin/sh\nexit 0\n")
-    (venv / "bin" / "onearm").write_text(  # train makes the run; report is stopped
-        "#!/bin/sh\n"
-        "if [ \"$1\" = train ]; then touch \"$7/config.json\"; exit 0; fi\n"
-        "if [ \"$1\" = report ]; then exit 130; fi\n"
-        "if [ \"$1\" = animate ]; then exit 2; fi\n")
-    for exe in ("python", "onearm"):
-        (venv / "bin" / exe).chmod(0o755)
+    repo = _copy_of_the_repo(tmp_path)
+    venv = _stand_in_venv(tmp_path,  # train makes the run; report is stopped
+                          "#!/bin/sh\n"
+                          "if [ \"$1\" = train ]; then touch \"$7/config.json\"; exit 0; fi\n"
+                          "if [ \"$1\" = report ]; then exit 130; fi\n"
+                          "if [ \"$1\" = animate ]; then exit 2; fi\n")
     env = {**os.environ, "ONEARM_VENV": str(venv)}
     p = subprocess.run(["bash", str(repo / "scripts" / "run")], env=env, capture_output=True,
                        text=True, timeout=60)
@@ -185,21 +193,13 @@ def test_ctrl_c_in_the_report_step_of_the_main_job_says_what_to_do(tmp_path):
 
 
 def test_two_main_jobs_started_together_each_report_their_own_run(tmp_path):
-    import shutil
-
-    repo = tmp_path / "repo"
-    shutil.copytree(ROOT / "scripts", repo / "scripts")
-    shutil.copy(ROOT / "pyproject.toml", repo / "pyproject.toml")
-    venv = tmp_path / "venv"
-    (venv / "bin").mkdir(parents=True)
-    (venv / "bin" / "python").write_text("#!/bin/sh\nexit 0\n")
-    (venv / "bin" / "onearm").write_text(
-        "#!/bin/sh\n"  # a stand-in: train makes the run's config.json, every call is logged
+    repo = _copy_of_the_repo(tmp_path)
+    venv = _stand_in_venv(
+        tmp_path,  # train makes the run's config.json, every call is logged
+        "#!/bin/sh\n"
         f"echo \"$PPID $*\" >> {tmp_path}/log\n"
         "if [ \"$1\" = train ]; then while [ $# -gt 0 ]; do\n"
         "  if [ \"$1\" = --out ]; then touch \"$2/config.json\"; fi; shift; done; exit 3; fi\n")
-    for exe in ("python", "onearm"):
-        (venv / "bin" / exe).chmod(0o755)
     env = {**os.environ, "ONEARM_VENV": str(venv)}
     procs = [subprocess.Popen(["bash", str(repo / "scripts" / "run")], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
