@@ -81,21 +81,13 @@ def test_study_figures_integer_hidden_ticks_and_plain_log_labels(tmp_path, monke
     pytest.importorskip("pyarrow")
     import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.figure
 
     from onearm.studies import report as sr
 
     s = tmp_path / "s"
     assert main(["sweep", "--hidden", "1:3", "--lr", "0.5,0.8", "--seeds", "2", "--quiet",
                  "--max-generations", "100", "--out", str(s)]) == 0
-    saved = []
-    real = matplotlib.figure.Figure.savefig
-
-    def keep(fig, *a, **k):
-        saved.append(fig)
-        return real(fig, *a, **k)
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+    saved = _kept_figures(monkeypatch)
     sr.study_report(s, tmp_path / "r")
     hidden_axes = log_axes = 0
     for fig in saved:
