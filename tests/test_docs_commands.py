@@ -224,13 +224,23 @@ def _fresh_clone(tmp_path: Path) -> Path:
     return cwd
 
 
-def _check_block(block: Block, tmp_path: Path) -> None:
+#: What a sequence of documented commands, run from a fresh clone, left and printed:
+#: (commands) -> (a copy of the folder after the last, its exit code, stdout, stderr). A
+#: block that begins as another did (the same example in two documents, the main job in
+#: two places) starts from that copy instead of running the same commands again: they are
+#: seeded, so they would make the same records.
+_DONE: dict[tuple[str, ...], tuple[Path, int, str, str]] = {}
+
+
+def _check_block(block: Block, tmp_path: Path, done_dir: Path) -> None:
     cwd = _fresh_clone(tmp_path)
     timeout_s = 3600.0 if any(rule_of(argv_of(c.text)).slow for c in block.commands) else 600.0
+    so_far: tuple[str, ...] = ()
     for cmd in block.commands:
         argv = argv_of(cmd.text)
         rule = rule_of(argv)
         where = f"{block.doc}:{cmd.line}: {cmd.text}"
+        so_far += (" ".join(argv),)
         if rule.how == "syntax":
             p = subprocess.run(["bash", "-n", str(ROOT / argv[1])], capture_output=True, text=True,
                                timeout=60)
@@ -250,13 +260,22 @@ def _check_block(block: Block, tmp_path: Path) -> None:
             else:
                 k = argv.index("pi") + 1
                 argv = [*argv[:k], "--emulate", *argv[k:]]
-        if argv == [MAIN_JOB]:
-            code, out = _main_job(cwd, timeout_s)
+        if so_far in _DONE:  # run by an earlier block: its folder and output
+            copy, code, out, err = _DONE[so_far]
+            shutil.rmtree(cwd)
+            shutil.copytree(copy, cwd, symlinks=True)
+        elif argv == [MAIN_JOB]:
+            (code, out), err = _main_job(cwd, timeout_s), ""
         else:
             p = _run([*argv, *rule.extra], cwd, timeout_s)
-            code, out = p.returncode, p.stdout
-            assert code in rule.exits, (where, code, p.stderr[-2000:])
-            assert "Traceback" not in p.stderr, (where, p.stderr[-2000:])
+            code, out, err = p.returncode, p.stdout, p.stderr
+        if so_far not in _DONE:
+            copy = done_dir / f"{len(_DONE)}"
+            shutil.copytree(cwd, copy, symlinks=True)
+            _DONE[so_far] = copy, code, out, err
+        if argv != [MAIN_JOB]:
+            assert code in rule.exits, (where, code, err[-2000:])
+            assert "Traceback" not in err, (where, err[-2000:])
         if cmd.output:  # the documented output, as printed
             shown = _normalized(cmd.output)
             got = _normalized(out.splitlines())
@@ -280,11 +299,17 @@ def test_every_documented_command_has_a_rule():
     assert not missing, "documented commands with no rule in RULES:\n" + "\n".join(missing)
 
 
+@pytest.fixture(scope="session")
+def done_dir(tmp_path_factory) -> Path:
+    """Where the folders of the documented commands already run are kept (see _DONE)."""
+    return tmp_path_factory.mktemp("docs-done")
+
+
 @pytest.mark.parametrize("block", [
     pytest.param(b, id=b.id, marks=[pytest.mark.slow] if any(
         (rule_of(argv_of(c.text)) or RULES[0]).slow for c in b.commands) else [])
     for b in BLOCKS])
-def test_the_documented_commands_run(block, tmp_path):
+def test_the_documented_commands_run(block, tmp_path, done_dir):
     if any(rule_of(argv_of(c.text)) is None for c in block.commands):
         pytest.fail("a command without a rule: see test_every_documented_command_has_a_rule")
     needs_sim = any(rule_of(argv_of(c.text)).how in ("run", "emulate")
@@ -293,4 +318,4 @@ def test_the_documented_commands_run(block, tmp_path):
     if needs_sim:
         pytest.importorskip("mujoco", reason="the documented commands need onearm[sim]")
         pytest.importorskip("matplotlib", reason="the documented commands need onearm[plots]")
-    _check_block(block, tmp_path)
+    _check_block(block, tmp_path, done_dir)
