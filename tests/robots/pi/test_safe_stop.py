@@ -143,10 +143,11 @@ def test_an_i2c_fault_mid_stroke_is_the_error_reported(tmp_path, fault):
 
 sim = pytest.mark.needs("mujoco", "sim")
 ARGS = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--seed", "0",
-        "--max-generations", "30", "--quiet"]
-#: the seeded run ends after 24 strokes, generation 1 recorded after 21: a fault in the
-#: 22nd stroke leaves one generation to resume from
-FAULT_STROKE = 22
+        "--explore", "4", "--max-generations", "3", "--quiet"]
+#: the seeded run makes 14 strokes in its 3 generations (not converged: exit 3),
+#: generation 1 recorded after 9: a fault in the 10th stroke leaves one generation to
+#: resume from and two to make after it
+FAULT_STROKE = 10
 
 
 def records(run):
@@ -160,7 +161,7 @@ def uninterrupted(tmp_path_factory):
     from onearm.cli.main import main
 
     run = tmp_path_factory.mktemp("whole") / "run"
-    assert main(ARGS + ["--out", str(run)]) == 0
+    assert main(ARGS + ["--out", str(run)]) == 3
     return records(run)
 
 
@@ -228,7 +229,7 @@ def test_a_fault_in_a_run_stops_safely_and_the_run_resumes_identically(
         assert "safe stop failed" not in err
         assert all(at_rest_then_released(tree, ch, emulated_servo(ch)) for ch in (0, 1))
     assert not (run / "result.json").exists() and len(records(run)) >= 2  # generation 1 kept
-    assert main(["train", "--resume", str(run), "--quiet"]) == 0
+    assert main(["train", "--resume", str(run), "--quiet"]) == 3  # not converged, as it
     assert records(run) == uninterrupted
 
 
