@@ -155,6 +155,8 @@ RULES = [
     Rule(r"--distance 12 ", "run", exits=(3,), slow=True),  # ends cannot_reach, as shown
     Rule(r"^onearm (train|report|animate) ", "run"),
     Rule(r"^onearm reach ", "run", exits=(0, 3), slow=True),
+    Rule(r"^python bench/estimator_error\.py ", "run", extra=("--strokes", "100", "--seeds", "0"),
+         slow=True),  # 100 strokes through both robots, not 600: the same code
     Rule(r"^python (bench/|-c )", "run", slow=True),
 ]
 
