@@ -150,8 +150,11 @@ RULES = [
     Rule(r"^onearm train --resume /home/pi/", "parse", why="a run on the Pi's disk"),
     Rule(r"^onearm train --robot pi (?!.*--emulate)", "emulate", exits=(0, 3),
          extra=("--max-generations", "3"), slow=True, why="the real robot"),
-    Rule(r"^onearm train --robot pi --emulate ", "run", exits=(0, 3), slow=True),
+    Rule(r"^onearm train --robot pi --emulate ", "run", exits=(0, 3),
+         extra=("--max-generations", "3"), slow=True),
     Rule(r"^onearm sysid ", "run", extra=("--evals", "8"), slow=True),
+    Rule(r"^onearm train --robot sim --robot-config my-robot-sim\.toml ", "run", exits=(0, 3),
+         extra=("--max-generations", "3"), slow=True, why="sysid's config, trained on"),
     Rule(r"--distance 12 ", "run", exits=(3,), slow=True),  # ends cannot_reach, as shown
     Rule(r"^onearm (train|report|animate) ", "run"),
     Rule(r"^onearm reach ", "run", exits=(0, 3), slow=True),
