@@ -58,15 +58,12 @@ def test_goal_to_the_left_of_a_right_turning_robot_goes_round(tmp_path):
 
 def _plan_one_at_a_time(pose, goal, tolerance_cm, crawl, turn, max_strokes):
     """What :func:`plan` decides, every crawl^m turn^k crawl^n tried in turn (m, then k)."""
-    from onearm.reach import _chain
+    from onearm.reach import _chains
     from onearm.robots.pose import compose, rotate
 
     goal = np.asarray(goal, dtype=float)
-    crawls = _chain(crawl, max_strokes)
-    k_max = 0
-    if turn is not None and abs(turn.dheading_deg) > 1e-3:
-        k_max = min(max_strokes, int(np.ceil(360.0 / abs(turn.dheading_deg))) + 1)
-    turns = _chain(turn, k_max) if turn is not None else np.zeros((1, 3))
+    crawls, turns = _chains(crawl, turn, max_strokes)
+    k_max = len(turns) - 1
     start = np.array([pose.x, pose.y, np.radians(pose.heading)])
     best, best_len = ([], pose.distance(goal)), None
     for m in range(0, min(max_strokes, 20) + 1 if k_max else 1):

@@ -151,6 +151,17 @@ def _chain(stroke: LearnedStroke, n: int):
     return out
 
 
+def _chains(crawl: LearnedStroke, turn: LearnedStroke | None,
+            max_strokes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Poses after 0..max_strokes crawl strokes, and after 0..k turn strokes: k enough
+    for a full circle and at most max_strokes (0 without a turn stroke that turns)."""
+    k_max = 0
+    if turn is not None and abs(turn.dheading_deg) > 1e-3:
+        k_max = min(max_strokes, int(math.ceil(360.0 / abs(turn.dheading_deg))) + 1)
+    turns = _chain(turn, k_max) if turn is not None else np.zeros((1, 3))
+    return _chain(crawl, max_strokes), turns
+
+
 def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
          turn: LearnedStroke | None, max_strokes: int) -> tuple[list[str], float]:
     """The shortest plan of the form crawl^m turn^k crawl^n (m + k + n <= max_strokes)
@@ -160,11 +171,8 @@ def plan(pose: Pose, goal, tolerance_cm: float, crawl: LearnedStroke,
 
     goal = np.asarray(goal, dtype=float)
     n_max = max_strokes
-    crawls = _chain(crawl, n_max)
-    k_max = 0
-    if turn is not None and abs(turn.dheading_deg) > 1e-3:
-        k_max = min(max_strokes, int(math.ceil(360.0 / abs(turn.dheading_deg))) + 1)
-    turns = _chain(turn, k_max) if turn is not None else np.zeros((1, 3))
+    crawls, turns = _chains(crawl, turn, max_strokes)
+    k_max = len(turns) - 1
     start = np.array([pose.x, pose.y, math.radians(pose.heading)])
     # For each m, every k and n at once. Once a plan ends within the tolerance, only shorter
     # ones are looked for; until then, the nearest plan of each (m, k) is kept.
