@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -76,10 +77,17 @@ def wait_for(predicate, timeout: float = 20.0, what: str = "condition"):
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def start_long(runs: Path, name: str, *extra: str) -> subprocess.Popen:
-    """``onearm train`` of a LONG run into ``runs/name``, as a real process."""
-    return subprocess.Popen([sys.executable, "-m", "onearm", *LONG, "--out", str(runs / name),
+def start_long(runs: Path, name: str, *extra: str,
+               limit_s: float = 300.0) -> subprocess.Popen:
+    """``onearm train`` of a LONG run into ``runs/name``, as a real process, killed after
+    ``limit_s`` s if still running: a run that ignores its stop fails the test (its
+    stderr ends) instead of holding the suite forever."""
+    proc = subprocess.Popen([sys.executable, "-m", "onearm", *LONG, "--out", str(runs / name),
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    timer = threading.Timer(limit_s, proc.kill)
+    timer.daemon = True
+    timer.start()
+    return proc
 
 
 def end(proc: subprocess.Popen, run_dir: Path | None = None) -> None:
