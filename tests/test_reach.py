@@ -82,21 +82,18 @@ sim = pytest.mark.needs("mujoco", "sim")
 
 
 @sim
+@pytest.mark.slow  # ~160 strokes: two runs and the reach
 def test_cli_reach_with_learned_sim_strokes(tmp_path, capsys):
-    # the default build hardly turns; the build with the arm's plane turned 15 deg to the
-    # right turns clockwise by up to ~6 deg a stroke (docs/simulator.md, "A build that turns")
-    from importlib import resources
-    yawed = resources.files("onearm") / "assets" / "builds" / "yawed.toml"
-    robot = ["--robot-config", str(yawed)]
-    assert main(["train", "--task", "crawl", *robot, "--quiet", "--out", str(tmp_path / "c")]) == 0
-    assert main(["train", "--task", "turn", *robot, "--quiet",
-                 "--out", str(tmp_path / "t")]) == 0
-    code = main(["reach", "--goal", "30", "-10", "--crawl", str(tmp_path / "c"), "--turn",
-                 str(tmp_path / "t"), *robot, "--out", str(tmp_path / "g")])
+    # the default build (the arm's plane turned 15 deg to the right) turns clockwise by up
+    # to ~6 deg a stroke; no robot config: a goal off its heading, as a new user would
+    assert main(["train", "--task", "crawl", "--quiet", "--out", str(tmp_path / "c")]) == 0
+    assert main(["train", "--task", "turn", "--quiet", "--out", str(tmp_path / "t")]) == 0
+    code = main(["reach", "--goal", "30", "-15", "--crawl", str(tmp_path / "c"), "--turn",
+                 str(tmp_path / "t"), "--out", str(tmp_path / "g")])
     out = capsys.readouterr().out
     assert code == 0 and "reached" in out
     r = json.loads((tmp_path / "g" / "result.json").read_text())
-    assert r["true_distance_cm"] < 8  # the IMU's dead reckoning drifts over ~20 strokes
+    assert r["true_distance_cm"] < 8  # the IMU's dead reckoning drifts over ~100 strokes
 
 
 @sim

@@ -74,11 +74,21 @@ def test_real_pi_without_i2c_is_a_one_line_hardware_error(tmp_path, capsys):
 
 
 @sim
-@pytest.mark.slow  # ~160 strokes of the default robot until it gives up
-def test_a_turn_the_robot_cannot_make_is_told_so(tmp_path, capsys):
-    # the nominal robot turns by at most ~0.2 deg a stroke: -4 deg is out of its reach
-    code, out, err = run(capsys, "train", "--task", "turn", "--quiet", "--out", str(tmp_path / "t"))
+@pytest.mark.slow  # ~160 strokes until it gives up
+@pytest.mark.parametrize("build, turn, fix", [
+    # the default build turns clockwise only (its arm's plane 15 deg to the right): a
+    # counter-clockwise turn is its mirror's, yawed_left
+    ([], "4", "for a counter-clockwise --turn 4 train --robot-config yawed_left"),
+    # the straight build turns by at most ~0.4 deg a stroke: -4 deg is the default build's
+    (["--robot-config", "straight"], "-4",
+     "for a clockwise --turn -4 train the default build (no --robot-config)"),
+])
+def test_a_turn_the_robot_cannot_make_is_told_so(tmp_path, capsys, build, turn, fix):
+    code, out, err = run(capsys, "train", "--task", "turn", "--turn", turn, *build, "--quiet",
+                         "--out", str(tmp_path / "t"))
     assert code == 3 and "cannot make the requested stroke" in out and "best measured" in out
+    reason = [line for line in out.splitlines() if line.startswith("all records kept in")]
+    assert len(reason) == 1 and fix in reason[0], out  # one line, naming the build that can
     result = __import__("json").loads((tmp_path / "t" / "result.json").read_text())
     assert result["status"] == "cannot_reach" and result["generations"] < 200
     assert abs(result["best_stroke"]["dheading_deg"]) < 1.0
@@ -87,13 +97,17 @@ def test_a_turn_the_robot_cannot_make_is_told_so(tmp_path, capsys):
 
 
 @sim
-def test_turn_on_a_robot_that_can_turn_converges(tmp_path, capsys):
-    # the build with the arm's plane turned 15 deg to the right (docs/simulator.md)
-    from importlib import resources
-    yawed = resources.files("onearm") / "assets" / "builds" / "yawed.toml"
-    code, out, err = run(capsys, "train", "--task", "turn", "--turn", "-2", "--robot-config",
-                         str(yawed), "--quiet", "--out", str(tmp_path / "t"))
+@pytest.mark.parametrize("build, turn", [
+    ([], None),  # the default build with the task's default, -4 deg (clockwise)
+    (["--robot-config", "yawed_left"], "4"),  # its mirror turns counter-clockwise
+])
+def test_turn_on_a_robot_that_can_turn_converges(tmp_path, capsys, build, turn):
+    code, out, err = run(capsys, "train", "--task", "turn", *(["--turn", turn] if turn else []),
+                         *build, "--quiet", "--out", str(tmp_path / "t"))
     assert code == 0, out + err
+    last = read_rows(tmp_path / "t")[-1]
+    want = float(turn) if turn else -4.0
+    assert abs(float(last["true_dheading_deg"]) - want) < 1.0  # in truth, not only measured
 
 
 @sim

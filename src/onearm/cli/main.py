@@ -236,8 +236,9 @@ def _print_result(result) -> int:
         print(f"this robot cannot make the requested stroke: after {gens} ({result.trials} "
               f"strokes) its best measured stroke was dx {num(b.get('dx_cm'))} cm, heading "
               f"{num(b.get('dheading_deg'))} deg ({at})")
-        print(f"all records kept in {result.run_dir}; ask for less (--distance, --turn) "
-              "or a larger --tolerance")
+        hint = _build_hint(result.run_dir) or ("ask for less (--distance, --turn) or a "
+                                               "larger --tolerance")
+        print(f"all records kept in {result.run_dir}; {hint}")
         return 3
     print(f"not converged after {gens}: {cols}; error {errs}")
     d = result.run_dir
@@ -252,6 +253,28 @@ def _print_result(result) -> int:
           f"kept in {d}; go on with onearm train --resume {d} --max-generations "
           f"{2 * result.generations}, or accept more error with --resume {d} --tolerance T")
     return 3
+
+
+def _build_hint(run_dir: Path) -> str | None:
+    """For a simulated turn run that cannot turn its way: the build that does, or None.
+
+    One arm of two servos turns the robot one way only, the way its mounting plane is
+    turned (``[geometry] arm_yaw_deg``: negative, to the right, turns it clockwise)."""
+    c = load_json_config(Path(run_dir) / CONFIG)
+    if c.task != "turn" or c.robot != "sim" or not c.turn_deg:
+        return None
+    from onearm.robots.sim.params import load_robot_config
+
+    yaw = float(load_robot_config(c.robot_config)["arm_yaw_deg"])
+    if yaw * c.turn_deg > 0:
+        return None  # it turns that way: the requested turn is just too large
+    way = "counter-clockwise" if c.turn_deg > 0 else "clockwise"
+    other = "--robot-config yawed_left" if c.turn_deg > 0 else "the default build (no --robot-config)"
+    build = ("its arm's plane is along the chassis, so it hardly turns" if yaw == 0 else
+             f"its arm's plane is turned {abs(yaw):g} deg to the "
+             f"{'right' if yaw < 0 else 'left'}, so it turns "
+             f"{'clockwise' if yaw < 0 else 'counter-clockwise'} only")
+    return f"{build}: for a {way} --turn {c.turn_deg:g} train {other} (docs/simulator.md)"
 
 
 def _cmd_report(args) -> int:
