@@ -36,6 +36,21 @@ def grid(job) -> np.ndarray:
     return np.array(rows)
 
 
+def summary(r: np.ndarray) -> str:
+    """One robot's grid (rows of :func:`grid`) in a sentence: its turning and crawl strokes."""
+    turns = r[np.abs(r[:, 3]) >= 3.0]
+    crawl = r[(r[:, 2] >= 4.0) & (np.abs(r[:, 3]) <= 5.0)]
+    out = f"nominal robot: {len(turns)} strokes turn it by 3 deg or more"
+    if len(turns):
+        t = r[int(np.argmax(np.abs(r[:, 3])))]
+        out += f" (most {t[3]:+.2f} deg at ({t[0]:g}, {t[1]:g}), dx {t[2]:.2f} cm)"
+    out += f"; {len(crawl)} go 4 cm or more within 5 deg of turn"
+    if len(crawl):
+        c = crawl[int(np.argmin(np.abs(crawl[:, 3])))]
+        out += f" (the straightest: ({c[0]:g}, {c[1]:g}), dx {c[2]:.2f} cm, {c[3]:+.2f} deg)"
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--grid", type=float, default=15.0)
@@ -53,6 +68,8 @@ def main() -> None:
         i = int(np.argmax(r[:, 2]))
         print(f"| {'nominal' if v == 0 else f'variant {v}'} | {r[i, 2]:.2f} ({r[i, 0]:g}, "
               f"{r[i, 1]:g}) | {r[:, 3].min():+.2f} / {r[:, 3].max():+.2f} |")
+    print()
+    print(summary(res[0]))
 
     import matplotlib
     matplotlib.use("Agg")

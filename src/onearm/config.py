@@ -234,8 +234,10 @@ class RunConfig:
     turn_deg: float = _field(-4.0, flag="--turn", parse=parse_turn, metavar="DEG",
                              example=-4)
     """``turn``: required heading change per stroke, degrees (counter-clockwise +). How
-    far a robot turns depends on it: the nominal simulated robot turns little, less than a
-    quarter of a degree a stroke, mostly clockwise. A turn the robot cannot make ends the run
+    far a robot turns depends on its build: the default simulated robot, its arm's plane
+    turned 15 degrees to the right, turns clockwise only, by up to about 6 degrees a stroke;
+    ``--robot-config yawed_left`` (the mirror) turns counter-clockwise, ``--robot-config
+    straight`` hardly at all. A turn the robot cannot make ends the run
     ``cannot_reach``; one beyond both 45 degrees and 4 times what the exploration strokes
     measured is refused before the first generation."""
 

@@ -43,8 +43,8 @@ def test_a_distance_that_is_not_forward_is_refused_at_once(tmp_path, capsys, dis
 
 @pytest.mark.needs("mujoco", "sim")
 def test_the_turn_help_says_what_the_simulated_robot_turns():
-    """--help says the nominal simulated robot turns less than a quarter of a degree a
-    stroke, mostly clockwise: strokes across the whole servo box check it."""
+    """--help says the default simulated robot turns clockwise only, by up to about 6
+    degrees a stroke: strokes across the whole servo box check it."""
     import itertools
 
     import numpy as np
@@ -55,8 +55,8 @@ def test_the_turn_help_says_what_the_simulated_robot_turns():
 
     sub = next(a for a in parser()._actions if a.dest == "command")
     text = " ".join(sub.choices["train"].format_help().split())
-    assert "less than a quarter of a degree a stroke, mostly clockwise" in text
-    assert "4.5" not in text
+    assert "turns clockwise only, by up to about 6 degrees a stroke" in text
+    assert "yawed_left (the mirror) turns counter" in text and "4.5" not in text
     config = RunConfig(robot="sim", task="turn")
     robot = make_robot(config)
     amap = make_angle_map(config, robot)
@@ -65,5 +65,5 @@ def test_the_turn_help_says_what_the_simulated_robot_turns():
                  for y in itertools.product(np.linspace(0.02, 0.98, 6), repeat=2)]
     finally:
         robot.close()
-    assert max(abs(t) for t in turns) < 0.25
-    assert max(turns) < abs(min(turns))  # clockwise (-) further than counter-clockwise
+    assert 4.0 < -min(turns) < 7.0  # clockwise (-), up to about 6 degrees
+    assert max(turns) < 0.5  # hardly ever counter-clockwise

@@ -120,11 +120,13 @@ def test_real_robot_trace_draws_the_arm_from_the_angles(tmp_path):
     run_ = A.load(folder)
     s = run_.strokes[0]
     assert not s.posed and np.allclose(s.chassis[:, :2], 0)
-    # home pose (servo 60, 90): arm straight, 30 deg above horizontal, 15 cm long
+    # home pose (servo 60, 90): arm straight, 30 deg above horizontal, 15 cm long, in the
+    # default build's arm plane, turned 15 deg to the right
     sh, _, tip, _ = pose.arm_points(np.array([[60.0, 90.0]]), pose.arm_geometry())
     d = tip[0] - sh[0]
-    assert np.hypot(d[0], d[2]) == pytest.approx(0.15) and d[2] > 0
-    assert np.degrees(np.arctan2(d[2], d[0])) == pytest.approx(30)
+    assert np.linalg.norm(d) == pytest.approx(0.15) and d[2] > 0
+    assert np.degrees(np.arctan2(d[2], np.hypot(d[0], d[1]))) == pytest.approx(30)
+    assert np.degrees(np.arctan2(d[1], d[0])) == pytest.approx(-15)
     w = A.animate(folder, out=tmp_path / "pi.gif")
     assert len(gif_frames(w.path)) == 18
 

@@ -115,14 +115,16 @@ def test_study_figures_integer_hidden_ticks_and_plain_log_labels(tmp_path, monke
 
 # -- the story of a crawl run --------------------------------------------------------------
 @pytest.fixture(scope="module")
-def main_job(tmp_path_factory, sim_crawl_run):
-    """The main job's run: exploration, a generation inside the band whose repeats' mean
-    is off centre, a converged one (a copy: its report is written into it)."""
-    import shutil
-
+def main_job(tmp_path_factory):
+    """The main job's task (``onearm train --task crawl``) with seed 3: exploration,
+    generations inside the band whose repeats' mean is off centre (on the default build
+    seed 0's run has none: it converges on its first stroke in the band), a converged one."""
     pytest.importorskip("matplotlib")
+    pytest.importorskip("mujoco")
+    from onearm.cli.main import main
+
     d = tmp_path_factory.mktemp("main") / "r"
-    shutil.copytree(sim_crawl_run, d)
+    assert main(["train", "--task", "crawl", "--seed", "3", "--quiet", "--out", str(d)]) == 0
     return d
 
 

@@ -94,9 +94,10 @@ upper arm; positive = forearm bends down.
       <geom name="battery9v" type="box" size="0.013 0.024 0.0085" pos="0.05 0.025 0.016"
             mass="0.045" rgba=".6 .4 .1 1"/>
       <!-- Shoulder servo (TowerPro SG90, datasheet 9 g) + its bracket (~6 g, estimate for
-           a printed/aluminium bracket) at the front right. -->
-      <geom name="shoulder_servo" type="box" size="0.006 0.016 0.011" pos="0.085 -0.03 0.062"
-            mass="0.015" rgba=".1 .2 .6 1"/>
+           a printed/aluminium bracket) at the front right, screwed on turned with the arm's
+           plane (1 cm behind the shoulder axis along it). -->
+      <geom name="shoulder_servo" type="box" size="0.006 0.016 0.011" pos="0.0853 -0.0274 0.062"
+            euler="0 0 -15" mass="0.015" rgba=".1 .2 .6 1"/>
       <!-- MPU6050 breakout, on the Pi, level, axes = chassis axes. -->
       <site name="imu" pos="-0.015 0 0.048" size="0.005" type="box" rgba="1 0 0 1"/>
 
@@ -118,11 +119,14 @@ upper arm; positive = forearm bends down.
       <geom name="caster" class="contact" type="sphere" size="0.012" pos="0.06 0 -0.021"
             mass="0.008" friction="0.15 0.005 0.0001" rgba=".7 .7 .7 1"/>
 
-      <!-- The arm: shoulder axis at the front, 3 cm right of centre, 9.5 cm above ground.
-           Bodies "upper_arm" and "forearm" are the servos' output gears and horns (~1 g,
-           SG90 horn) at the shoulder and elbow axes; each link ("*_link") rides on its
-           gear through the gear train's backlash (a "play" joint). -->
-      <body name="upper_arm" pos="0.095 -0.03 0.062">
+      <!-- The arm: shoulder axis at the front, 3 cm right of centre, 9.5 cm above ground,
+           its plane of motion turned 15 deg to the right about the vertical (the default
+           build; the simulator writes a robot config's [geometry] over these, from
+           robots/sim/params.py GEOMETRY). Bodies "upper_arm" and "forearm" are the servos'
+           output gears and horns (~1 g, SG90 horn) at the shoulder and elbow axes; each
+           link ("*_link") rides on its gear through the gear train's backlash (a "play"
+           joint). -->
+      <body name="upper_arm" pos="0.095 -0.03 0.062" euler="0 0 -15">
         <joint name="shoulder" class="servo"/>
         <geom name="shoulder_horn" type="cylinder" size="0.006 0.002" zaxis="0 1 0" mass="0.001"/>
         <body name="upper_arm_link">

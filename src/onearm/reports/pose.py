@@ -127,29 +127,35 @@ def lifted(chassis, sh, el, tip, z0: float):
 
 
 @lru_cache(maxsize=1)
-def arm_geometry() -> dict[str, np.ndarray]:
-    """Chassis height, shoulder, elbow and tip offsets (m) read from assets/onearm.xml."""
+def arm_geometry() -> dict[str, Any]:
+    """Chassis height, shoulder, elbow and tip offsets (m) and the arm plane's yaw (deg,
+    positive to the left) read from assets/onearm.xml: the default build."""
     root = ET.parse(str(resources.files("onearm") / "assets" / "onearm.xml")).getroot()
 
     def pos(tag: str, name: str) -> np.ndarray:
         el = root.find(f".//{tag}[@name='{name}']")
         return np.array([float(v) for v in el.get("pos").split()])
 
+    arm = root.find(".//body[@name='upper_arm']")
     return {"chassis": pos("body", "chassis"), "shoulder": pos("body", "upper_arm"),
-            "elbow": pos("body", "forearm"), "tip": pos("site", "tip")}
+            "elbow": pos("body", "forearm"), "tip": pos("site", "tip"),
+            "yaw_deg": float(arm.get("euler", "0 0 0").split()[2])}
 
 
 def arm_points(servo_deg: np.ndarray, geo) -> tuple[np.ndarray, ...]:
     """Forward kinematics of the arm for a chassis at rest at the origin (servo = joint +
-    90 deg; a positive joint angle turns the link down, about the y axis)."""
+    90 deg; a positive joint angle turns the link down, about the arm plane's own y axis,
+    the plane turned ``geo["yaw_deg"]`` about the vertical)."""
     z0 = float(geo["chassis"][2])
     q1 = np.deg2rad(servo_deg[:, 0] - 90.0)
     q2 = q1 + np.deg2rad(servo_deg[:, 1] - 90.0)
     n = len(q1)
+    yaw = math.radians(float(geo.get("yaw_deg", 0.0)))
+    c, s = math.cos(yaw), math.sin(yaw)
     sh = np.tile(geo["shoulder"] + [0.0, 0.0, z0], (n, 1))
     l1, l2 = float(geo["elbow"][0]), float(geo["tip"][0])
-    el = sh + np.column_stack([l1 * np.cos(q1), np.zeros(n), -l1 * np.sin(q1)])
-    tip = el + np.column_stack([l2 * np.cos(q2), np.zeros(n), -l2 * np.sin(q2)])
+    el = sh + np.column_stack([l1 * c * np.cos(q1), l1 * s * np.cos(q1), -l1 * np.sin(q1)])
+    tip = el + np.column_stack([l2 * c * np.cos(q2), l2 * s * np.cos(q2), -l2 * np.sin(q2)])
     return sh, el, tip, z0
 
 
