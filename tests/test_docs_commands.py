@@ -153,6 +153,9 @@ RULES = [
     Rule(r"^onearm train --robot pi --emulate ", "run", exits=(0, 3), slow=True),
     Rule(r"^onearm sysid ", "run", extra=("--evals", "8"), slow=True),
     Rule(r"--distance 12 ", "run", exits=(3,), slow=True),  # ends cannot_reach, as shown
+    # the default build turns clockwise only: ends cannot_reach, naming its mirror, as shown
+    Rule(r"^onearm train .*--task turn --turn 4 (?!.*--robot-config)", "run", exits=(3,),
+         slow=True),
     Rule(r"^onearm (train|report|animate) ", "run"),
     Rule(r"^onearm reach ", "run", exits=(0, 3), slow=True),
     Rule(r"^python (bench/|-c )", "run", slow=True),
