@@ -15,11 +15,14 @@ dheading_deg), drawn uniformly from ``goal_dx_cm`` x ``goal_dheading_deg`` by th
 seeded generator (``reset(options={"goal": [dx, dh]})`` sets it). The reward is the
 measured error, negative: ``-hypot(dx - goal_dx, heading_weight * (dheading -
 goal_dheading))`` in cm (``heading_weight``: cm per degree, default 1), so the best action
-is the stroke that makes the request, inside the action box. The default request range,
-dx 1..8 cm straight ahead, is what the nominal robot can make: its longest stroke is
-about 10 cm (the shoulder near 165 deg, the elbow at 180 deg) and it turns by at most
-0.4 deg a stroke, so its heading
-request is 0; a robot that turns (``robot_config``) can be asked for a heading range.
+is the stroke that makes the request, inside the action box. The default request range
+is dx 1..8 cm straight ahead: the nominal robot's longest stroke is about 10 cm (the
+shoulder near 165 deg, the elbow at 180 deg). The straight build (``robot_config=
+"straight"``) makes every such request within 0.5 cm, heading included (it turns by at
+most 0.4 deg a stroke); the default build, its arm's plane turned 15 deg to the right,
+turns clockwise as it crawls (its 4 cm strokes by about 2 deg, its longest by 6), so a
+straight request costs it about a cm per degree it turns: ask it for a heading range
+(``goal_dheading_deg``, e.g. (-5, 0)) or weigh the heading less (``heading_weight``).
 The observation is a Dict as Gymnasium-Robotics' goal environments have it (``observation``,
 ``achieved_goal``: the last stroke's measured (dx_cm, dheading_deg), ``desired_goal``), with
 :meth:`~OnearmCrawlerGoalEnv.compute_reward` for hindsight relabelling; flatten it with
@@ -28,9 +31,9 @@ within ``tolerance_cm`` and ``tolerance_deg`` of the request (the episode goes o
 
 ``onearm/Crawler-v2`` (:class:`OnearmCrawlerEnv`, 50 strokes an episode): the distance
 objective. Reward: measured dx_cm minus ``heading_cost`` * |dheading_deg| (cm). Its best
-action lies on the edge of the box, the elbow at its limit (about (0.83, 1), 10.2 cm on
-the nominal robot; the corner (1, 1) itself makes 4.6 cm, the tip planted and thrown
-back): a check that an agent finds a single best stroke, not a control problem. Every
+action lies on the edge of the box, the elbow at its limit (about (0.83, 1), 10.3 cm and
+-6.1 deg on the nominal robot of the default build; the corner (1, 1) itself makes
+5.6 cm, the tip planted and thrown back): a check that an agent finds a single best stroke, not a control problem. Every
 stroke starts from the home pose, so its reset observation is always the same and the
 task is a bandit; the goal-conditioned env is the one with something to learn.
 

@@ -83,15 +83,19 @@ def test_success_within_tolerance():
 
 
 @pytest.mark.slow  # 169 + 25 simulated strokes: the grid is the point
-def test_default_requests_are_made_and_the_best_action_is_not_a_corner():
+@pytest.mark.parametrize("build", [None, "straight"])
+def test_default_requests_are_made_and_the_best_action_is_not_a_corner(build):
     """A 13 x 13 grid over the action box (15 deg steps) on the nominal robot: every
-    request of the default range (1..8 cm) is made within 0.5 cm; for requests of 2, 4
-    and 6 cm the best action is not a corner, differs from goal to goal, and beats (1, 1)
-    by more than the tolerance. For Crawler-v2 (the 5 x 5 part of those strokes) the best
-    lies on the box's edge."""
+    request of the default range (1..8 cm) is made within 0.5 cm on the straight build,
+    its heading too; the default build (its arm's plane turned 15 deg right) makes each
+    within the grid's spacing by a stroke within 5 deg of heading, the crawl task's rule,
+    but none from 4 cm on straight: its strokes turn it as they crawl;
+    for requests of 2, 4 and 6 cm the best action is not a corner, differs from goal to
+    goal, and beats (1, 1) by more than the tolerance. For Crawler-v2 (the 5 x 5 part of
+    those strokes) the best lies on the box's edge."""
     from onearm.env import OnearmCrawlerEnv
 
-    env = make_env()
+    env = make_env(robot_config=build)
     grid = np.linspace(-1.0, 1.0, 13)
     actions = [np.array(a, dtype=np.float32) for a in itertools.product(grid, grid)]
     corners = [i for i, a in enumerate(actions) if np.all(np.abs(a) == 1.0)]
@@ -104,7 +108,13 @@ def test_default_requests_are_made_and_the_best_action_is_not_a_corner():
     env.close()
     achieved = np.array(achieved)
     for dx in np.linspace(*env.goal_dx_cm, 15):
-        assert env.compute_reward(achieved, np.array([dx, 0.0])).max() > -0.5, dx
+        if build == "straight":
+            assert env.compute_reward(achieved, np.array([dx, 0.0])).max() > -0.5, dx
+        else:  # the grid's strokes lie up to ~0.8 cm apart in dx (8 cm: 8.78 at -4.8 deg)
+            assert np.any((np.abs(achieved[:, 0] - dx) < 1.0)
+                          & (np.abs(achieved[:, 1]) <= 5.0)), dx
+            near = np.abs(achieved[:, 0] - dx) < 0.5  # but not straight: it turns as it crawls
+            assert dx < 4.0 or not np.any(near & (np.abs(achieved[:, 1]) < 1.0)), dx
     bests = set()
     for goal in ([2.0, 0.0], [4.0, 0.0], [6.0, 0.0]):
         rewards = env.compute_reward(achieved, np.array(goal, dtype=np.float32))
@@ -113,7 +123,7 @@ def test_default_requests_are_made_and_the_best_action_is_not_a_corner():
         assert rewards[best] > rewards[corners[-1]] + 0.5  # (1, 1): the box's corner
         bests.add(best)
     assert len(bests) == 3  # each request its own stroke
-    plain = OnearmCrawlerEnv()
+    plain = OnearmCrawlerEnv(robot_config=build)
     plain.reset(seed=0)
     coarse = [np.array(a, dtype=np.float32) for a in itertools.product(grid[::3], grid[::3])]
     plain_reward = [plain.step(a)[1] for a in coarse]

@@ -20,7 +20,7 @@ upper arm; positive = forearm bends down.
 
   <!-- 1 ms RK4 step, 2 ms while the tip is clear of the floor (robots/sim/physics.py
        AIR_TICKS). Halving both, 1652 of 1859 strokes (a 15 deg grid over the servo box,
-       the nominal robot and variants 1-10) keep their dx within 2 % (or 0.5 mm) and their
+       the nominal robot and variants 1-10 of the straight build) keep their dx within 2 % (or 0.5 mm) and their
        heading within 0.2 deg; 207 do not (bench/sim_timestep.py, docs/simulator.md;
        implicitfast at 1 ms: 288). Contacts
        use solref time constant 6 ms (robots/sim/params.py: contact_timeconst_s), so the

@@ -15,7 +15,7 @@ from onearm.robots.base import Outcome
 #: refused (learning has ended at 1.7 times the best of 18 exploration strokes).
 REACH_FACTOR = 4.0
 #: Per stroke, more than any robot of this kind makes (the nominal SG90 robot's best stroke
-#: crawls 10.3 cm and turns 0.2 deg; a robot with servos twice as strong turns 3 deg). On
+#: crawls 10.3 cm; the default build turns up to 6 deg, the straight build 0.3 deg). On
 #: the SG90 model the strokes that crawl far sit in one corner of the servo box, so 18
 #: exploration strokes may see 0.1 cm on a robot that can make 10 cm: below these bounds
 #: the goal is the learner's to try (a run that cannot make it ends ``cannot_reach``).

@@ -307,7 +307,7 @@ BUILDS = Path(__file__).resolve().parents[2] / "assets" / "builds"
 
 
 def build_names() -> list[str]:
-    """The names of the builds that ship with onearm (``--robot-config yawed``)."""
+    """The names of the builds that ship with onearm (``--robot-config straight``)."""
     return sorted(f.stem for f in BUILDS.glob("*.toml"))
 
 
