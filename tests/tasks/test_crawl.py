@@ -216,7 +216,9 @@ sim = pytest.mark.needs("mujoco", "sim")
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sim_learns_to_crawl_from_the_imu_alone(tmp_path, seed):
-    cfg = crawl_config(seed=seed)
+    # the CLI's heading tolerance, 5 deg: the default build's 4 cm strokes turn it by about
+    # 2 deg (docs/simulator.md, "The builds"), more than the 2 deg of crawl_config allows
+    cfg = crawl_config(seed=seed, heading_tolerance_deg=5.0)
     res = train(cfg, tmp_path / "a", parts=_sim_parts(cfg))
     assert res.status == "converged" and res.trials <= 150
     train(cfg, tmp_path / "b", parts=_sim_parts(cfg, hide_truth=True))
