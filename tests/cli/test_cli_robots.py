@@ -143,3 +143,27 @@ def test_calibrate_warns_of_a_pulse_map_beyond_the_sg90_rating(tmp_path, capsys)
     assert code == 0
     assert ("onearm: warning: [servo.shoulder]: pulses 500..2500 us go beyond the SG90's "
             "rated 500..2400 us") in err and "[servo.elbow]" not in err
+
+
+@sim
+@pytest.mark.parametrize("build, turn, fix", [
+    (None, 4.0, "turned 15 deg to the right, so it turns clockwise only: for a "
+                "counter-clockwise --turn 4 train --robot-config yawed_left"),
+    ("yawed_left", -4.0, "turned 15 deg to the left, so it turns counter-clockwise only: "
+                         "for a clockwise --turn -4 train the default build"),
+    ("straight", -4.0, "along the chassis, so it hardly turns: for a clockwise --turn -4 "
+                       "train the default build"),
+    (None, -9.0, None),  # its own way, only too far: the general advice
+    ("yawed_left", 9.0, None),
+])
+def test_the_build_a_turn_needs_is_named(tmp_path, build, turn, fix):
+    import dataclasses
+    import json
+
+    from onearm.cli.main import _build_hint
+    from onearm.config import RunConfig
+
+    cfg = RunConfig(robot="sim", task="turn", turn_deg=turn, robot_config=build)
+    (tmp_path / "config.json").write_text(json.dumps({"config": dataclasses.asdict(cfg)}))
+    hint = _build_hint(tmp_path)
+    assert hint == fix if fix is None else fix in hint
