@@ -158,6 +158,9 @@ RULES = [
     Rule(r"^onearm train --robot sim --robot-config my-robot-sim\.toml ", "run", exits=(0, 3),
          extra=("--max-generations", "3"), slow=True, why="sysid's config, trained on"),
     Rule(r"--distance 12 ", "run", exits=(3,), slow=True),  # ends cannot_reach, as shown
+    # the default build turns clockwise only: ends cannot_reach, naming its mirror, as shown
+    Rule(r"^onearm train .*--task turn --turn 4 (?!.*--robot-config)", "run", exits=(3,),
+         slow=True),
     Rule(r"^onearm (train|report|animate) ", "run"),
     Rule(r"^onearm reach ", "run", exits=(0, 3), slow=True),
     Rule(r"^python bench/estimator_error\.py ", "run", extra=("--strokes", "100", "--seeds", "0"),
