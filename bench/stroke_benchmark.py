@@ -72,10 +72,12 @@ DEFAULTS = "onearm, defaults"
 #: label -> (kind, fixed settings, candidate settings; the first is the default)
 LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     DEFAULTS: ("onearm", {}, [{}]),
-    "onearm, --explore 0": ("onearm", {"explore_strokes": 0}, [{}]),
-    "onearm, --optimizer lm": ("onearm", {"optimizer": "lm"}, [{}]),
+    "onearm, --root-search false (exploration, trust region)": (
+        "onearm", {"root_search": False}, [{}]),
+    "onearm, --root-search false --optimizer lm": (
+        "onearm", {"root_search": False, "optimizer": "lm"}, [{}]),
     "paper: plain gd, no exploration": (
-        "onearm", {"explore_strokes": 0, "trust_region": False}, [{}]),
+        "onearm", {"root_search": False, "explore_strokes": 0, "trust_region": False}, [{}]),
     "GP Bayesian optimization (EI)": ("gpbo", {}, [{}, {"n_init": 3}, {"acquisition": "ucb"},
                                                    {"noise": 0.05}]),
     "TPE": ("bayesopt", {}, [{"n_startup": 5}, {"n_startup": 10}, {"n_startup": 3},
@@ -85,7 +87,9 @@ LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     "no-network control": ("control", {}, [{}, {"n_explore": 8}, {"n_explore": 4},
                                            {"sigma": 0.05}]),
     "grid then refine": ("grid", {}, [{}, {"n": 3}, {"n": 5}, {"n": 6}]),
-    "diagonal rule": ("diagonal", {}, [{}, {"low": 0.6}, {"low": 0.4}, {"low": 0.7}]),
+    # the line the default (yawed) build's landscape suggests first, then the corner's
+    "diagonal rule": ("diagonal", {}, [{"far": [0.85, 1.0]}, {}, {"far": [1.0, 0.7]},
+                                       {"low": 0.6}]),
     "prior's curve, secant on its input (start 'prior' only)": ("prior_curve", {}, [{}]),
 }
 #: Each peer's random stream (its index here).
@@ -164,7 +168,7 @@ def _run_onearm(robot, settings: dict, robot_id: int, seed: int, goal, start: st
             path = Path(tmp) / "start.json"
             if start == "user":  # the network fitted to the user's stroke at its input
                 from onearm.baselines.common import USER_START
-                from onearm.learner.explore import fit_outputs
+                from onearm.learner.strategies.fit import fit_outputs
                 from onearm.studies.batched import initial
 
                 net, x = initial(int(d.get("hidden", 20)), d["seed"])
@@ -179,7 +183,7 @@ def _run_onearm(robot, settings: dict, robot_id: int, seed: int, goal, start: st
             d["init_network"] = str(path)
         cfg = RunConfig.from_dict(d)
         amap = make_angle_map(cfg, robot)
-        task = make_task(cfg, amap, robot)
+        task = make_task(cfg, amap)
         return train(cfg, Path(tmp) / "run", parts=(amap, robot, task)).status
 
 

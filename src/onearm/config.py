@@ -61,14 +61,14 @@ TASKS = ("target", "crawl", "turn")
 TARGET_DEFAULTS: dict[str, Any] = {
     "robot": "kinematic", "hidden": 2, "lr": 0.8, "optimizer": "gd", "tolerance": 1.0,
     "max_generations": 10000, "explore_strokes": 0, "trust_region": False,
-    "confirm_strokes": 0, "line_search": False}
+    "confirm_strokes": 0, "line_search": False, "root_search": False}
 _PHYSICAL = {"robot": "sim", "hidden": 20, "lr": 0.03, "tolerance": 0.5,
              "max_generations": 200, "explore_strokes": 16, "trust_region": True,
              "confirm_strokes": 2}
 #: Per task, the defaults that differ from the target task's.
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "target": {},
-    "crawl": dict(_PHYSICAL, line_search=True),
+    "crawl": dict(_PHYSICAL, line_search=True, root_search=True),
     "turn": dict(_PHYSICAL),
 }
 #: A sweep runs every run to its end (the vectorized engine has no saturation stop):
@@ -275,6 +275,15 @@ class RunConfig:
     ``onearm.learner.strategies.line_search``; replaces the optimizer step and the trust
     region there); on by default for crawl, ignored by other tasks."""
 
+    root_search: bool = _field(None, flag="--root-search", parse=bool, example=True)
+    """Crawl with a fixed ``--distance``: search the stroke along lines from the home
+    stroke (both servos at mid-range) towards the servo box's upper edges, a 1-D root
+    find of the measured dx (regula falsi), the network fitted each generation to the
+    stroke it proposes; no exploration, no trust region; ``cannot_reach`` when no line
+    can make the request (see ``onearm.learner.strategies.root_search``). On by default
+    for crawl; ``false`` gives the exploration (``--explore``) and the gradient step with
+    the trust region back."""
+
     line_step: float = _field(0.1, flag="--line-step", parse=parse_number, example=0.1)
     """``--line-search``: the first step, network output units (fractions of each servo's
     range; 0.1 = 18 degrees on 0..180); it then grows on success and shrinks on failure."""
@@ -350,6 +359,7 @@ class RunConfig:
                                 "drop --variant, or give --robot sim")
         c.positive("trust_margin", self.trust_margin)
         c.boolean("line_search", self.line_search)
+        c.boolean("root_search", self.root_search)
         c.positive("line_step", self.line_step)
         c.fraction("line_step", self.line_step, "(0, 0.5)", lambda v: v < 0.5)
         c.boolean("trust_region", self.trust_region)
@@ -616,4 +626,5 @@ def load_json_config(path: str | Path) -> RunConfig:
     saved = dict(d["config"]) if isinstance(d["config"], dict) else d["config"]
     if isinstance(saved, dict):
         saved.setdefault("saturation_patience", 0)  # saved before runs stopped saturated
+        saved.setdefault("root_search", False)  # saved before the root search
     return RunConfig.from_dict(saved, source=str(p))

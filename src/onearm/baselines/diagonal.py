@@ -4,8 +4,8 @@ diagonal towards its corner, a 1-D root find of the measured dx.
 On the simulated robots about three quarters of the box barely moves the robot, dx grows
 towards the corner where both servos are at their highest (``bench/stroke_benchmark.py``'s
 landscape), and heading barely varies. So the rule: strokes ``u(t) = a + t (1 - a)`` on
-the line from ``a`` to the corner (1, 1) (fractions of each servo's range), first the
-corner (t = 1), then ``a`` (t = 0), then regula falsi (the Illinois variant) on
+the line from ``a`` to the corner (1, 1) (or another ``far`` end; fractions of each
+servo's range), first the far end (t = 1), then ``a`` (t = 0), then regula falsi (the Illinois variant) on
 ``measured dx - required_dx_cm`` over ``t`` in [``-1``, 1] (clipped to the box). ``a`` is
 (``low``, ``low``), or a given ``start`` (the user's stroke). If even the corner falls
 short, the corner is made again (the most this line gives). The incumbent is the stroke
@@ -50,16 +50,19 @@ def illinois(g, lo: float, g_lo: float, hi: float, g_hi: float) -> None:
 
 
 def run(robot: Robot, budget: int, rng: np.random.Generator, heading_tol_deg: float = 5.0,
-        required_dx_cm: float = 4.0, low: float = 0.5, start=None) -> list[StrokeRecord]:
+        required_dx_cm: float = 4.0, low: float = 0.5, start=None,
+        far=(1.0, 1.0)) -> list[StrokeRecord]:
     """The diagonal rule for at most ``budget`` strokes on ``robot``; every stroke's record.
-    (``rng`` and ``heading_tol_deg`` are unused: the rule has no draws, and heading barely
-    varies along the line.)"""
+    ``far`` is the line's far end (fractions; the corner by default, another point of
+    the box's upper edges for a line the landscape of another build suggests). (``rng``
+    and ``heading_tol_deg`` are unused: the rule has no draws.)"""
     rec = recording(robot, budget)
     a = np.full(2, float(low)) if start is None else np.asarray(start, dtype=float)
+    b = np.asarray(far, dtype=float)
     best = [math.inf]
 
     def g(t: float) -> float:  # measured dx minus the request, cm (NaN: unmeasured)
-        u = np.clip(a + t * (1.0 - a), 0.0, 1.0)
+        u = np.clip(a + t * (b - a), 0.0, 1.0)
         o = rec.perform(to_deg(rec, u))
         miss = float(o.dx_cm) - required_dx_cm
         if math.isfinite(miss) and abs(miss) < best[0]:

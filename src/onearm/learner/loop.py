@@ -44,6 +44,7 @@ from onearm.learner.strategies.goal import GoalCheck, RangeCheck, Unreachable
 from onearm.learner.strategies.line_search import LineSearchStrategy
 from onearm.learner.strategies.new_input import NewInput
 from onearm.learner.strategies.replay import Replay
+from onearm.learner.strategies.root_search import RootSearchStrategy
 from onearm.learner.strategies.saturation import Saturation, saturated
 from onearm.learner.strategies.trust_region import TrustRegionStrategy
 from onearm.records import RunLog, atomic_write, columns_of, snapshot_every
@@ -282,11 +283,15 @@ def strategies_for(config: RunConfig, task: Task,
     """The strategies a config asks for, in the order their hooks are called."""
     line = config.line_search and config.task == "crawl" and config.required_dx_cm is None
     motion = config.input_mode == "motion"
+    root = root_searches(config)
     best = BestStroke()
     out: list[Strategy] = [] if replay is None else [Replay(replay)]
     if config.input_mode != "fixed":
         out.append(NewInput(tuple(config.motion_range) if motion else None))
-    if config.explore_strokes and not config.init_network:
+    if root:
+        out.append(RootSearchStrategy(config.required_dx_cm, config.tolerance,
+                                      config.heading_tolerance_deg, bool(config.init_network)))
+    elif config.explore_strokes and not config.init_network:
         out.append(Exploration(config.explore_strokes))
         if motion:
             out.append(RangeCheck(task.request_field, *config.motion_range))
@@ -300,9 +305,16 @@ def strategies_for(config: RunConfig, task: Task,
         out.append(Saturation())
     if config.confirm_strokes:
         out.append(Confirmation(config.confirm_strokes))
-    if config.trust_region and not line:
+    if config.trust_region and not line and not root:
         out.append(TrustRegionStrategy(config.trust_margin, config.explore_strokes, best))
     return out + [best]
+
+
+def root_searches(config: RunConfig) -> bool:
+    """Whether a run searches its stroke by the root search (``--root-search``, a crawl
+    with a fixed distance and a fixed input), instead of exploring and stepping."""
+    return bool(config.root_search and config.task == "crawl" and config.input_mode == "fixed"
+                and config.required_dx_cm is not None)
 
 
 def _start(config: RunConfig, parts: Parts, log: RunLog, state: dict[str, Any] | None,

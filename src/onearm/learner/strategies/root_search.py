@@ -1,0 +1,261 @@
+"""The root search of ``crawl --distance D`` (the default): a 1-D search of the measured
+dx along a line of strokes from the home stroke, the network fitted to each stroke it
+proposes, lines changed when one cannot make the request (too short, or turning more than
+the heading tolerance), ``cannot_reach`` once none can.
+
+On the simulated robots a stroke's forward distance grows along any line from the home
+stroke (both servos at mid-range, where the tip stays in the air) towards the servo box's
+upper edges, and its heading change grows with it (about -0.5 deg per cm on the default
+build): the requested stroke is where the line crosses the dx = D contour, a root of
+``g(t) = dx(t) - D``. Strokes less than ``DEAD`` along a line barely move the robot, so
+``(DEAD, -D)`` stands for a short stroke not made, until a measured one replaces it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from onearm.learner.strategies.base import Generation, Run, Strategy
+from onearm.learner.strategies.confirm import CENTRE
+from onearm.learner.strategies.fit import fit_outputs
+from onearm.robots.base import Outcome
+
+#: The home stroke (fractions of each servo's range): the tip in the air, no motion.
+HOME = (0.5, 0.5)
+#: The far ends of the lines tried, in order (fractions of each servo's range). On the
+#: tuning robots' landscape the heading change per cm grows with the shoulder's share of a
+#: line (:func:`shoulder_share`): about -0.5 deg/cm on the first line, which reaches 3 to
+#: 9 cm, -0.43 on the second (more elbow, 2.5 to 5.4 cm), -0.7 on the third (shoulder
+#: first, long and smooth), -0.6 on the box's diagonal (a cliff near its corner on some).
+FAR_ENDS = ((0.85, 1.0), (0.7, 1.0), (1.0, 0.7), (1.0, 1.0))
+#: Fraction of a line from home below which a stroke barely moves the robot (the tuning
+#: robots' landscape: dx < 0.3 cm there on every line of ``FAR_ENDS``).
+DEAD = 0.45
+#: The forward distance of a line's far end on a typical robot, cm: the first stroke from
+#: nothing is where a straight rise from ``DEAD`` to it would give the request.
+TYPICAL_FAR_CM = 8.5
+#: Strokes stay this far (network units) inside the servo box, where a sigmoid output is
+#: still reachable by :func:`fit_outputs` in a few steps.
+MARGIN = 0.002
+
+
+def shoulder_share(far) -> float:
+    """The shoulder's share of a line's swing from home to ``far``: the larger, the more
+    a stroke of the line turns the robot per cm."""
+    d = np.abs(np.asarray(far, dtype=float) - np.asarray(HOME))
+    return float(d[0] / max(float(d.sum()), 1e-9))
+
+
+def line_far(start: np.ndarray, home: np.ndarray = np.asarray(HOME)) -> np.ndarray:
+    """Where the ray from ``home`` through ``start`` leaves the box (less ``MARGIN``):
+    the far end of the line through a given first stroke."""
+    d = np.asarray(start, dtype=float) - home
+    if np.max(np.abs(d)) < 1e-6:
+        return np.asarray(FAR_ENDS[0])
+    hi = np.where(d > 0, (1 - MARGIN - home) / np.where(d > 0, d, 1), np.inf)
+    lo = np.where(d < 0, (MARGIN - home) / np.where(d < 0, d, 1), np.inf)
+    s = float(np.min(np.minimum(hi, lo)))
+    return home + s * d
+
+
+@dataclass
+class RootState:
+    """The root search's state: the lines (their far ends), the current one, the
+    strokes measured on it ((t, dx cm, heading deg), repeats as further entries), the
+    far ends' measured dx, and the stroke proposed (t)."""
+
+    lines: list[list[float]]
+    line: int = 0
+    points: list[list[float]] = field(default_factory=list)
+    far_dx: list[float | None] = field(default_factory=list)
+    far_twice: bool = False
+    t: float = 1.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {"lines": self.lines, "line": self.line, "points": self.points,
+                "far_dx": self.far_dx, "far_twice": self.far_twice, "t": self.t}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "RootState":
+        return cls([list(map(float, v)) for v in d["lines"]], int(d["line"]),
+                   [list(map(float, v)) for v in d["points"]],
+                   [None if v is None else float(v) for v in d["far_dx"]],
+                   bool(d["far_twice"]), float(d["t"]))
+
+
+class RootSearch:
+    """The search itself, with no robot: :meth:`stroke` is the stroke to make (fractions
+    of each servo's range), :meth:`measured` takes its reading(s) and chooses the next;
+    ``None`` from :meth:`measured` means no line can make the request.
+
+    On a line ``u(t) = home + t (far - home)``, t in [0, 1], the next t is a regula falsi
+    (Illinois) step on the mean measured ``g = dx - D`` of each stroke once strokes on
+    both sides of the request are known, else a secant through the two nearest ones
+    (``(DEAD, -D)`` standing for an unmade short stroke), clipped to the line. A line is
+    given up when its far end is measured short of the request (it is the most the line
+    gives; on the last line the far end is measured twice), or when a stroke within the
+    distance's tolerance turns more than ``CENTRE`` of the heading tolerance (a
+    confirmed stroke's mean heading must be within it: the next line of a smaller
+    shoulder share, which turns less per cm); the next line starts at the same t."""
+
+    def __init__(self, required_cm: float, tol_cm: float, heading_tol_deg: float,
+                 start: np.ndarray | None = None):
+        self.D, self.tol, self.htol = float(required_cm), float(tol_cm), float(heading_tol_deg)
+        lines = [list(map(float, f)) for f in FAR_ENDS]
+        if start is None:
+            t = DEAD + (1 - DEAD) * min(1.0, self.D / TYPICAL_FAR_CM)
+        else:  # the line through the given first stroke, then the default ones
+            far = line_far(np.asarray(start, dtype=float))
+            lines = [far.tolist()] + lines
+            t = float(np.linalg.norm(np.asarray(start) - HOME) /
+                      max(np.linalg.norm(far - np.asarray(HOME)), 1e-9))
+        self.s = RootState(lines, 0, [], [None] * len(lines), False, float(t))
+
+    def stroke(self, t: float | None = None) -> np.ndarray:
+        """The stroke at ``t`` (default: the one proposed) on the current line."""
+        t = self.s.t if t is None else t
+        home, far = np.asarray(HOME), np.asarray(self.s.lines[self.s.line])
+        return np.clip(home + t * (far - home), MARGIN, 1 - MARGIN)
+
+    def _curve(self) -> list[tuple[float, float, float]]:
+        """The current line's strokes: (t, mean g, mean heading) per distinct t."""
+        by: dict[float, list[tuple[float, float]]] = {}
+        for t, dx, dh in self.s.points:
+            by.setdefault(round(t, 9), []).append((dx - self.D, dh))
+        return sorted((t, float(np.mean([g for g, _ in v])), float(np.mean([h for _, h in v])))
+                      for t, v in by.items())
+
+    def measured(self, readings: list[tuple[float, float]]) -> np.ndarray | None:
+        """The measured (dx cm, heading deg) of the stroke proposed (and its repeats):
+        the next stroke, or None when no line can make the request."""
+        t = self.s.t
+        ok = [(dx, dh) for dx, dh in readings if math.isfinite(dx) and math.isfinite(dh)]
+        if not ok:  # unmeasurable: the same stroke again
+            return self.stroke()
+        for dx, dh in ok:
+            self.s.points.append([t, float(dx), float(dh)])
+        dx = float(np.mean([d for d, _ in ok]))
+        dh = float(np.mean([h for _, h in ok]))
+        if t >= 1 - 1e-9:
+            self.s.far_dx[self.s.line] = dx
+        if abs(dx - self.D) <= self.tol and abs(dh) > CENTRE * self.htol:
+            # this line turns too much at this distance for a confirmed stroke: one
+            # that turns less per cm
+            return self._next_line(turns_less=True)
+        if t >= 1 - 1e-9 and dx < self.D - CENTRE * self.tol:
+            return self._next_line()  # the most this line gives is short of a confirmed stroke
+        self.s.t = self._next_t()
+        return self.stroke()
+
+    def _next_line(self, turns_less: bool = False) -> np.ndarray | None:
+        """Give the current line up: the next line (with ``turns_less``, the next of a
+        smaller shoulder share) at the same t; after the last, the longest far end
+        measured short once more; None when that was done (or no far end was short:
+        the lines turned too much)."""
+        if self.s.far_twice:
+            return None
+        share = shoulder_share(self.s.lines[self.s.line])
+        later = [k for k in range(self.s.line + 1, len(self.s.lines))
+                 if not turns_less or shoulder_share(self.s.lines[k]) < share - 1e-9]
+        if turns_less and not later:
+            return None
+        if later:
+            self.s.line = later[0]
+            self.s.points = []
+            self.s.t = float(np.clip(self.s.t, DEAD, 1.0))
+            return self.stroke()
+        short = [(v, k) for k, v in enumerate(self.s.far_dx)
+                 if v is not None and v < self.D - CENTRE * self.tol]
+        if not short:
+            return None
+        self.s.far_twice = True
+        self.s.line, self.s.points, self.s.t = max(short)[1], [], 1.0
+        return self.stroke()
+
+    def _next_t(self) -> float:
+        curve = self._curve()
+        neg = [(t, g) for t, g, _ in curve if g < 0]
+        pos = [(t, g) for t, g, _ in curve if g >= 0]
+        if neg and pos:  # bracketed: between the highest short and the lowest long below it
+            hi = min(pos)
+            below = [p for p in neg if p[0] < hi[0]]
+            lo = max(below) if below else max(neg)
+            return self._secant(lo, hi, lo[0], hi[0])
+        if pos:  # every stroke long: below them, down to DEAD, where nothing moves
+            pts = sorted(pos)[:2]
+            a, b = (((DEAD, -self.D), pts[0]) if len(pts) == 1 or pts[1][1] <= pts[0][1]
+                    else (pts[0], pts[1]))
+            return self._secant(a, b, DEAD, pts[0][0])
+        # every stroke short: beyond them, up to the far end (at once if the line's dx
+        # falls: a cliff or a peak is between)
+        pts = sorted(neg)[-2:]
+        if len(pts) == 2 and pts[1][1] <= pts[0][1]:
+            return 1.0
+        a, b = ((DEAD, -self.D), pts[-1]) if len(pts) == 1 else (pts[0], pts[1])
+        if b[1] <= a[1]:
+            return 1.0
+        return self._secant(a, b, pts[-1][0], 1.0)
+
+    def _secant(self, a, b, lo: float, hi: float) -> float:
+        """The secant of points ``a``, ``b`` (t, g) through g = 0, within [lo, hi]; a
+        point already measured is nudged by a tenth of the interval (Illinois-like)."""
+        (ta, ga), (tb, gb) = a, b
+        t = tb if gb == ga else ta - ga * (tb - ta) / (gb - ga)
+        lo, hi = min(lo, hi), max(lo, hi)
+        t = float(np.clip(t, lo, hi))
+        if any(abs(t - p[0]) < 1e-6 for p in self.s.points) and hi > lo:
+            t = float(np.clip(t + 0.1 * (hi - lo) * (1 if t < (lo + hi) / 2 else -1), lo, hi))
+        return t
+
+
+class RootSearchStrategy(Strategy):
+    """``--root-search`` (crawl with a fixed ``--distance``; the default): the stroke of
+    each generation is the network's output, fitted by backpropagation
+    (:func:`fit_outputs`) to the stroke the :class:`RootSearch` proposes from the measured
+    strokes; the optimizer makes no step. A network given by ``--init-network`` (the
+    simulator's prior) makes the first stroke, and the first line runs through it; from
+    nothing, the first stroke is the first line's guess for the request. When no line can
+    make the request the run ends ``cannot_reach``."""
+
+    key = "root"
+    State = RootState
+
+    def __init__(self, required_cm: float, tol_cm: float, heading_tol_deg: float,
+                 from_network: bool):
+        self.args = (required_cm, tol_cm, heading_tol_deg)
+        self.from_network = from_network
+        self.search: RootSearch | None = None
+        self.readings: list[tuple[float, float]] = []
+
+    def start(self, run: Run, fresh: bool) -> None:
+        start = run.net.forward(run.x) if self.from_network else None
+        if self.search is None:
+            self.search = RootSearch(*self.args, start=start)
+        if fresh and start is None:
+            fit_outputs(run.net, run.x, self.search.stroke())
+
+    def before(self, run: Run, g: int) -> None:
+        self.readings = []
+
+    def saw(self, run: Run, outcome: Outcome) -> None:
+        self.readings.append((float(outcome.dx_cm), float(outcome.dheading_deg)))
+
+    def update(self, run: Run, gen: Generation) -> bool:
+        nxt = self.search.measured(self.readings)
+        if nxt is None:
+            gen.cannot_reach = True
+        else:
+            fit_outputs(run.net, run.x, nxt)
+        return True
+
+    def state(self) -> RootState:
+        return self.search.s
+
+    def restore(self, state: RootState | None) -> None:
+        if state is not None:
+            self.search = RootSearch(*self.args)
+            self.search.s = state
