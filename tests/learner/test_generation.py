@@ -66,11 +66,27 @@ def test_a_distance_beyond_reach_is_refused_before_generation_1_leaving_nothing(
         tmp_path, BowlRobot):
     from onearm.angles import AngleMap
 
-    cfg = crawl(required_dx_cm=60.0)
+    # the exploration's goal check (--root-search false): the root search has none
+    cfg = crawl(required_dx_cm=60.0, root_search=False)
     task = Crawl(60.0, 0.5, 5.0)
     with pytest.raises(Unreachable, match="--distance 60 cm per stroke is beyond this robot"):
         train(cfg, tmp_path / "r", parts=(AngleMap(*AMAP_ARGS), BowlRobot(), task))
     assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())
+
+
+def test_the_root_search_ends_a_distance_beyond_reach_cannot_reach_in_a_few_strokes(
+        tmp_path, BowlRobot):
+    from onearm.angles import AngleMap
+    from onearm.learner.strategies.root_search import FAR_ENDS
+
+    cfg = crawl(required_dx_cm=60.0, explore_strokes=16, trust_region=True)
+    robot = BowlRobot()
+    res = train(cfg, tmp_path / "r", parts=(AngleMap(*AMAP_ARGS), robot, Crawl(60.0, 0.5, 5.0)))
+    # each line's far end once (the first stroke is the first line's far end: 60 cm is
+    # beyond its typical reach), then the longest of them again; no exploration stroke
+    assert res.status == "cannot_reach" and res.trials == len(FAR_ENDS) + 1
+    assert res.best["dx_cm"] == max(robot.peak - ((a - 100) ** 2 + (b - 80) ** 2) / 400
+                                    for a, b in robot.commands)
 
 
 def test_distance_max_stops_after_patience_generations_without_improvement(tmp_path,

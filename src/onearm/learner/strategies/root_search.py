@@ -38,6 +38,9 @@ DEAD = 0.45
 #: The forward distance of a line's far end on a typical robot, cm: the first stroke from
 #: nothing is where a straight rise from ``DEAD`` to it would give the request.
 TYPICAL_FAR_CM = 8.5
+#: Strokes less than this apart along a line (fractions of it) count as one stroke made
+#: again: the secant needs two strokes farther apart than the IMU's noise.
+SAME = 0.01
 #: Strokes stay this far (network units) inside the servo box, where a sigmoid output is
 #: still reachable by :func:`fit_outputs` in a few steps.
 MARGIN = 0.002
@@ -115,6 +118,12 @@ class RootSearch:
                       max(np.linalg.norm(far - np.asarray(HOME)), 1e-9))
         self.s = RootState(lines, 0, [], [None] * len(lines), False, float(t))
 
+    def aimed(self, dx_cm: float, dheading_deg: float) -> bool:
+        """Whether a reading is within ``CENTRE`` of the tolerance on both components,
+        where the mean of a confirmed stroke's readings must be."""
+        return bool(abs(dx_cm - self.D) <= CENTRE * self.tol
+                    and abs(dheading_deg) <= CENTRE * self.htol)
+
     def stroke(self, t: float | None = None) -> np.ndarray:
         """The stroke at ``t`` (default: the one proposed) on the current line."""
         t = self.s.t if t is None else t
@@ -122,12 +131,16 @@ class RootSearch:
         return np.clip(home + t * (far - home), MARGIN, 1 - MARGIN)
 
     def _curve(self) -> list[tuple[float, float, float]]:
-        """The current line's strokes: (t, mean g, mean heading) per distinct t."""
-        by: dict[float, list[tuple[float, float]]] = {}
-        for t, dx, dh in self.s.points:
-            by.setdefault(round(t, 9), []).append((dx - self.D, dh))
-        return sorted((t, float(np.mean([g for g, _ in v])), float(np.mean([h for _, h in v])))
-                      for t, v in by.items())
+        """The current line's strokes: (t, mean g, mean heading), strokes less than
+        ``SAME`` apart along the line taken as one."""
+        groups: list[list[list[float]]] = []
+        for p in sorted(self.s.points):
+            if groups and p[0] - groups[-1][0][0] < SAME:
+                groups[-1].append(p)
+            else:
+                groups.append([p])
+        return [(float(np.mean([p[0] for p in g])), float(np.mean([p[1] for p in g])) - self.D,
+                 float(np.mean([p[2] for p in g]))) for g in groups]
 
     def measured(self, readings: list[tuple[float, float]]) -> np.ndarray | None:
         """The measured (dx cm, heading deg) of the stroke proposed (and its repeats):
@@ -187,9 +200,10 @@ class RootSearch:
             return self._secant(lo, hi, lo[0], hi[0])
         if pos:  # every stroke long: below them, down to DEAD, where nothing moves
             pts = sorted(pos)[:2]
-            a, b = (((DEAD, -self.D), pts[0]) if len(pts) == 1 or pts[1][1] <= pts[0][1]
+            dead = DEAD if pts[0][0] > DEAD + SAME else 0.0  # long at DEAD: no dead zone
+            a, b = (((dead, -self.D), pts[0]) if len(pts) == 1 or pts[1][1] <= pts[0][1]
                     else (pts[0], pts[1]))
-            return self._secant(a, b, DEAD, pts[0][0])
+            return self._secant(a, b, dead, pts[0][0])
         # every stroke short: beyond them, up to the far end (at once if the line's dx
         # falls: a cliff or a peak is between)
         pts = sorted(neg)[-2:]
@@ -224,22 +238,31 @@ class RootSearchStrategy(Strategy):
     key = "root"
     State = RootState
 
-    def __init__(self, required_cm: float, tol_cm: float, heading_tol_deg: float,
-                 from_network: bool):
-        self.args = (required_cm, tol_cm, heading_tol_deg)
+    def __init__(self, from_network: bool):
         self.from_network = from_network
         self.search: RootSearch | None = None
         self.readings: list[tuple[float, float]] = []
 
     def start(self, run: Run, fresh: bool) -> None:
         start = run.net.forward(run.x) if self.from_network else None
+        task = run.task  # a Crawl with a required distance (see loop.root_searches)
         if self.search is None:
-            self.search = RootSearch(*self.args, start=start)
+            self.search = RootSearch(task.required, task.tol, task.htol, start=start)
+        else:  # restored: its state from the records, its request the task's
+            self.search.D, self.search.tol = float(task.required), float(task.tol)
+            self.search.htol = float(task.htol)
         if fresh and start is None:
             fit_outputs(run.net, run.x, self.search.stroke())
 
     def before(self, run: Run, g: int) -> None:
         self.readings = []
+
+    def judge(self, run: Run, gen: Generation) -> None:
+        # confirm only a stroke whose reading could pass the confirmation (its mean within
+        # CENTRE of the tolerance): one more search stroke costs less than two repeats
+        if gen.converged and not self.search.aimed(gen.outcome.dx_cm,
+                                                   gen.outcome.dheading_deg):
+            gen.converged = False
 
     def saw(self, run: Run, outcome: Outcome) -> None:
         self.readings.append((float(outcome.dx_cm), float(outcome.dheading_deg)))
@@ -257,5 +280,5 @@ class RootSearchStrategy(Strategy):
 
     def restore(self, state: RootState | None) -> None:
         if state is not None:
-            self.search = RootSearch(*self.args)
+            self.search = RootSearch(1.0, 1.0, 1.0)  # its request is the task's, at start
             self.search.s = state
