@@ -129,14 +129,18 @@ def crawl_config(**kw):
     return RunConfig.from_dict(d)
 
 
-def test_crawl_on_a_known_response_converges_and_counts_every_stroke(tmp_path):
+@pytest.mark.parametrize("root_search, explored", [
+    (True, 0),  # the root search (the default) strokes its first guess at once
+    (False, 16 + 2)])  # the Latin hypercube, then its two best once more
+def test_crawl_on_a_known_response_converges_and_counts_every_stroke(tmp_path, root_search,
+                                                                     explored):
     robot = AnalyticRobot(noise=0.05)
     task = Crawl(3.0, 0.3, 2.0)
-    res = train(crawl_config(), tmp_path / "r", parts=(AMAP, robot, task))
+    res = train(crawl_config(root_search=root_search), tmp_path / "r",
+                parts=(AMAP, robot, task))
     rows = read_rows(tmp_path / "r")
     assert res.status == "converged"
     assert res.trials == robot.strokes == int(rows[-1]["trials"])
-    explored = 16 + 2  # the Latin hypercube, then its two best once more
     assert sum(int(r["probes"]) + int(r["confirms"]) for r in rows) + len(rows) + explored \
         == robot.strokes  # confirmation repeats are counted strokes too
     assert abs(float(rows[-1]["true_dx_cm"]) - 3.0) < 0.5
@@ -216,9 +220,10 @@ sim = pytest.mark.needs("mujoco", "sim")
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sim_learns_to_crawl_from_the_imu_alone(tmp_path, seed):
-    cfg = crawl_config(seed=seed)
+    # the task's own heading tolerance: 4 cm strokes of the default build turn ~2 deg
+    cfg = crawl_config(seed=seed, heading_tolerance_deg=5.0)
     res = train(cfg, tmp_path / "a", parts=_sim_parts(cfg))
-    assert res.status == "converged" and res.trials <= 150
+    assert res.status == "converged" and res.trials <= 10  # the root search: 3 to 6 here
     train(cfg, tmp_path / "b", parts=_sim_parts(cfg, hide_truth=True))
     # the same run with the ground truth hidden: the learner never used it
     a = read_rows(tmp_path / "a")

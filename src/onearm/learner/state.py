@@ -13,7 +13,7 @@ from onearm.errors import BadInput
 STATE_VERSION = 1
 #: The strategies' states in a record, in this order after the learner's own; ``trust``
 #: is written as null by a run without a trust region.
-STRATEGY_KEYS = ("trust", "reach", "line", "pinned")
+STRATEGY_KEYS = ("trust", "reach", "line", "pinned", "root")
 ALWAYS = ("trust",)
 
 

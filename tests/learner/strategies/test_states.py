@@ -10,6 +10,7 @@ from onearm.errors import BadInput
 from onearm.learner.state import LearnerState
 from onearm.learner.strategies.best_stroke import BestStrokeState
 from onearm.learner.strategies.line_search import LineState
+from onearm.learner.strategies.root_search import RootState
 from onearm.learner.strategies.saturation import SaturationState
 from onearm.learner.strategies.trust_region import TrustState
 
@@ -24,6 +25,9 @@ STATES = [
               [-4.5, -4.0]),
     SaturationState(),
     SaturationState(12),
+    RootState([[0.85, 1.0], [1.0, 1.0]]),
+    RootState([[0.85, 1.0], [1.0, 1.0]], 1, [[0.7, 3.5, -1.5], [1.0, 3.0, -2.0]],
+              [None, 3.0], True, 0.75),
 ]
 
 
@@ -45,14 +49,15 @@ def after(**strategies):
 
 
 KINDS = {"trust": TrustState, "reach": BestStrokeState, "line": LineState,
-         "pinned": SaturationState}
+         "pinned": SaturationState, "root": RootState}
 
 
 def test_the_learner_state_round_trips_in_the_records_order():
-    s = after(pinned=SaturationState(2), reach=BestStrokeState(), trust=TrustState(1.0, [0.1], 2))
+    s = after(pinned=SaturationState(2), reach=BestStrokeState(), trust=TrustState(1.0, [0.1], 2),
+              root=RootState([[0.85, 1.0]], 0, [[0.7, 3.5, -1.5]], [None], False, 0.8))
     d = json.loads(json.dumps(s.to_record()))
     assert list(d) == ["params", "optimizer", "rng", "robot", "task", "trials", "input",
-                       "trust", "reach", "pinned"]
+                       "trust", "reach", "pinned", "root"]
     assert LearnerState.from_record(d, KINDS) == s
 
 
