@@ -72,9 +72,9 @@ DEFAULTS = "onearm, defaults"
 #: label -> (kind, fixed settings, candidate settings; the first is the default)
 LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     DEFAULTS: ("onearm", {}, [{}]),
-    "onearm, --root-search false (exploration, trust region)": (
+    "onearm, --no-root-search (exploration, trust region)": (
         "onearm", {"root_search": False}, [{}]),
-    "onearm, --root-search false --optimizer lm": (
+    "onearm, --no-root-search --optimizer lm": (
         "onearm", {"root_search": False, "optimizer": "lm"}, [{}]),
     "paper: plain gd, no exploration": (
         "onearm", {"root_search": False, "explore_strokes": 0, "trust_region": False}, [{}]),

@@ -281,8 +281,8 @@ class RunConfig:
     find of the measured dx (regula falsi), the network fitted each generation to the
     stroke it proposes; no exploration, no trust region; ``cannot_reach`` when no line
     can make the request (see ``onearm.learner.strategies.root_search``). On by default
-    for crawl; ``false`` gives the exploration (``--explore``) and the gradient step with
-    the trust region back."""
+    for crawl; ``--no-root-search`` gives the exploration (``--explore``) and the
+    gradient step with the trust region back."""
 
     line_step: float = _field(0.1, flag="--line-step", parse=parse_number, example=0.1)
     """``--line-search``: the first step, network output units (fractions of each servo's

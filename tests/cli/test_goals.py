@@ -6,7 +6,10 @@ from clitools import one_line, run
 
 
 # -- goals beyond the robot ------------------------------------------------------------------
-@pytest.mark.parametrize("goal, fragment", [(["--task", "crawl", "--distance", "100"], "--distance 100"),
+# (a crawl's exploration and its goal check are --no-root-search's: the root search
+# ends such a run cannot_reach, tests/learner/test_generation.py)
+@pytest.mark.parametrize("goal, fragment", [(["--task", "crawl", "--distance", "100",
+                                              "--no-root-search"], "--distance 100"),
                                             (["--task", "turn", "--turn", "500"], "--turn 500"),
                                             (["--task", "turn", "--turn", "60"], "--turn 60")])
 def test_a_goal_beyond_what_exploration_measured_is_refused(tmp_path, capsys, monkeypatch, goal,
@@ -23,7 +26,7 @@ def test_a_goal_beyond_what_exploration_measured_is_refused(tmp_path, capsys, mo
 @pytest.mark.needs("mujoco", "sim")
 def test_the_refusal_says_what_the_robot_did_and_what_to_ask_for(tmp_path, capsys):
     code, _, err = run(capsys, "train", "--robot", "sim", "--task", "crawl", "--distance", "100",
-                       "--quiet", "--out", str(tmp_path / "d"))
+                       "--no-root-search", "--quiet", "--out", str(tmp_path / "d"))
     assert code == 2 and one_line(err) and "between 0 and" not in err
     assert "moved at most" in err and "cm forward" in err and "--distance max" in err
     code, _, err = run(capsys, "train", "--robot", "sim", "--task", "turn", "--turn", "500",

@@ -66,7 +66,7 @@ def test_a_distance_beyond_reach_is_refused_before_generation_1_leaving_nothing(
         tmp_path, BowlRobot):
     from onearm.angles import AngleMap
 
-    # the exploration's goal check (--root-search false): the root search has none
+    # the exploration's goal check (--no-root-search): the root search has none
     cfg = crawl(required_dx_cm=60.0, root_search=False)
     task = Crawl(60.0, 0.5, 5.0)
     with pytest.raises(Unreachable, match="--distance 60 cm per stroke is beyond this robot"):
