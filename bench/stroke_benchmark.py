@@ -95,10 +95,12 @@ DEFAULTS = "onearm, defaults"
 #: label -> (kind, fixed settings, candidate settings; the first is the default)
 LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     DEFAULTS: ("onearm", {}, [{}]),
-    "onearm, --explore 0": ("onearm", {"explore_strokes": 0}, [{}]),
-    "onearm, --optimizer lm": ("onearm", {"optimizer": "lm"}, [{}]),
+    "onearm, --no-root-search (exploration, trust region)": (
+        "onearm", {"root_search": False}, [{}]),
+    "onearm, --no-root-search --optimizer lm": (
+        "onearm", {"root_search": False, "optimizer": "lm"}, [{}]),
     "paper: plain gd, no exploration": (
-        "onearm", {"explore_strokes": 0, "trust_region": False}, [{}]),
+        "onearm", {"root_search": False, "explore_strokes": 0, "trust_region": False}, [{}]),
     "GP Bayesian optimization (EI)": ("gpbo", {}, [{}, {"n_init": 3}, {"acquisition": "ucb"},
                                                    {"noise": 0.05}]),
     "TPE": ("bayesopt", {}, [{"n_startup": 5}, {"n_startup": 10}, {"n_startup": 3},
@@ -108,7 +110,9 @@ LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
     "no-network control": ("control", {}, [{}, {"n_explore": 8}, {"n_explore": 4},
                                            {"sigma": 0.05}]),
     "grid then refine": ("grid", {}, [{}, {"n": 3}, {"n": 5}, {"n": 6}]),
-    "diagonal rule": ("diagonal", {}, [{}, {"low": 0.6}, {"low": 0.4}, {"low": 0.7}]),
+    # the line the default (yawed) build's landscape suggests first, then the corner's
+    "diagonal rule": ("diagonal", {}, [{"far": [0.85, 1.0]}, {}, {"far": [1.0, 0.7]},
+                                       {"low": 0.6}]),
     "prior's curve, secant on its input (start 'prior' only)": ("prior_curve", {}, [{}]),
 }
 #: onearm tuned as the peers are: its shipped defaults first, then its other rows'
