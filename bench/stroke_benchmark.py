@@ -119,8 +119,10 @@ LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
 #: settings (the same number of candidates as every peer); each is computed once, shared
 #: with the row of the same settings (``same_run``). The headline row stays the defaults.
 TUNED = "onearm, tuned (best of its candidates)"
-LEARNERS[TUNED] = ("onearm", {}, [{}, {"optimizer": "lm"}, {"explore_strokes": 0},
-                                  {"explore_strokes": 0, "trust_region": False}])
+LEARNERS[TUNED] = ("onearm", {}, [{}, {"root_search": False},
+                                  {"root_search": False, "optimizer": "lm"},
+                                  {"root_search": False, "explore_strokes": 0,
+                                   "trust_region": False}])
 #: Each peer's random stream (its index here).
 STREAMS = list(LEARNERS)
 

@@ -23,9 +23,10 @@ ALLOWED = {
     "tasks": {"errors", "angles", "choices", "config", "robots"},
     "factory": {"errors", "angles", "config", "robots", "robots.sim", "robots.pi", "tasks"},
     "studies": {"errors", "angles", "config", "learner", "records"},
-    "reports": {"errors", "learner", "records", "tasks"},  # the confirmation rule, the streak
+    "reports": {"errors", "records", "tasks"},  # the confirmation's bounds, the streak
     "serve": {"errors", "records", "reports"},
-    "baselines": {"errors", "robots", "learner"},  # the control reuses onearm's exploration
+    # the control reuses onearm's exploration; the confirmation's bounds are the tasks'
+    "baselines": {"errors", "robots", "learner", "tasks"},
     "reach": {"errors", "config", "factory", "learner", "records", "reports", "robots"},
     "env": {"onearm", "errors", "robots", "robots.sim", "sensing"},
     "cli": {"onearm", "errors", "stopping", "config", "factory", "hardware", "learner",

@@ -82,9 +82,11 @@ def test_confirmation_rule():
     assert not confirmed(GOAL, [(4.1, 0.0), (3.9, 0.0)])  # too few repeats
     assert not confirmed(GOAL, [(4.1, 0.0), (4.6, 0.0), (4.0, 0.0)])  # a repeat outside
     # each within tolerance, their mean beyond half of it: a stroke at the edge
-    edge = 4.0 + 0.5 * (CONFIRM_CENTRE + 0.2)
+    edge = 4.0 + 0.5 * (CONFIRM_CENTRE[0] + 0.2)
     assert GOAL.within(edge, 0.0) and not confirmed(GOAL, [(edge, 0.0)] * 3)
-    assert not confirmed(GOAL, [(4.0, 4.0)] * 3)  # the mean heading beyond half of 5 deg
+    # the heading is a bound: kept within 4.5 of its 5 deg (CONFIRM_CENTRE[1]), not 2.5
+    assert confirmed(GOAL, [(4.0, -4.0)] * 3)
+    assert not confirmed(GOAL, [(4.0, -4.7)] * 3)
     assert not confirmed(GOAL, [(4.0, 0.0), (math.nan, 0.0), (4.0, 0.0)])
 
 

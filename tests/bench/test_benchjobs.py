@@ -192,8 +192,8 @@ def test_twins_run_once_and_are_saved_under_each_label(tmp_path):
     assert [r["label"] for r in out] == ["onearm, defaults", sb.TUNED]
     # a peer's rows are never twins: each has its own random stream
     assert sb.same_run(_job(1, "TPE")) != sb.same_run(_job(1, "CMA-ES"))
-    assert sb.same_run(_job(1, "onearm, --optimizer lm")) == sb.same_run(
-        _job(1, sb.TUNED, {"optimizer": "lm"}))
+    assert sb.same_run(_job(1, "onearm, --no-root-search --optimizer lm")) == sb.same_run(
+        _job(1, sb.TUNED, {"root_search": False, "optimizer": "lm"}))
 
 
 def test_every_tuned_learner_has_as_many_candidates_as_the_peers():

@@ -108,15 +108,17 @@ def test_study_figures_integer_hidden_ticks_and_plain_log_labels(tmp_path, monke
 # -- the story of a crawl run --------------------------------------------------------------
 @pytest.fixture(scope="module")
 def main_job(tmp_path_factory):
-    """The main job's task (``onearm train --task crawl``) with seed 3: exploration,
-    generations inside the band whose repeats' mean is off centre (on the default build
-    seed 0's run has none: it converges on its first stroke in the band), a converged one."""
+    """The main job's task (``onearm train --task crawl``) with seed 3 and the learner
+    before the root search (``--no-root-search``): exploration, generations inside the
+    band whose repeats' mean is off centre, a converged one. (The root search makes no
+    exploration strokes: its runs are drawn by the same code with fewer kinds.)"""
     pytest.importorskip("matplotlib")
     pytest.importorskip("mujoco")
     from onearm.cli.main import main
 
     d = tmp_path_factory.mktemp("main") / "r"
-    assert main(["train", "--task", "crawl", "--seed", "3", "--quiet", "--out", str(d)]) == 0
+    assert main(["train", "--task", "crawl", "--seed", "3", "--no-root-search", "--quiet",
+                 "--out", str(d)]) == 0
     return d
 
 

@@ -11,7 +11,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from onearm.learner.strategies.confirm import CENTRE
+from onearm.tasks.physical import LIMIT_CENTRE, TARGET_CENTRE
 from onearm.robots.base import Outcome, Robot
 
 #: cm of reward lost per degree of measured heading change beyond the tolerance.
@@ -201,9 +201,10 @@ def start_of(start, rng: np.random.Generator) -> np.ndarray:
 #: Repeats of a stroke measured within tolerance before it counts as learned (onearm's
 #: ``--confirm`` default for physical tasks, ``onearm.config``'s ``confirm_strokes``).
 CONFIRM_REPEATS = 2
-#: The mean measured error of the stroke and its repeats must lie within this fraction of
-#: the tolerance on each component: onearm's own rule.
-CONFIRM_CENTRE = CENTRE
+#: The mean measured error of the stroke and its repeats must lie within these fractions
+#: of the tolerance, distance and heading: onearm's own rule (its crawl task's ``centre``:
+#: the distance a target, the heading a bound).
+CONFIRM_CENTRE = (TARGET_CENTRE, LIMIT_CENTRE)
 
 
 @dataclass(frozen=True)
@@ -227,15 +228,15 @@ class StrokeGoal:
 
 def confirmed(goal: StrokeGoal, readings, repeats: int = CONFIRM_REPEATS) -> bool:
     """The one confirmation rule of the requested-stroke benchmark, for every learner (it
-    is onearm's own, ``onearm.learner.explore.Reach.confirm``): ``readings`` are the
+    is onearm's own, ``onearm.learner.strategies.confirm.confirm``): ``readings`` are the
     measured (dx_cm, dheading_deg) of one stroke and its repeats, in order; true when
     there are ``repeats + 1`` of them, each within tolerance, and their mean error is
-    within ``CONFIRM_CENTRE`` of the tolerance on each component."""
+    within ``CONFIRM_CENTRE`` of the tolerance on each component (distance, heading)."""
     readings = [(float(dx), float(dh)) for dx, dh in readings]
     if len(readings) != repeats + 1 or not all(goal.within(*r) for r in readings):
         return False
     mean = np.mean([goal.scaled(*r) for r in readings], axis=0)
-    return bool(np.all(np.abs(mean) <= CONFIRM_CENTRE))
+    return bool(np.all(np.abs(mean) <= np.asarray(CONFIRM_CENTRE)))
 
 
 class Converged(Exception):

@@ -16,10 +16,9 @@ import math
 from pathlib import Path
 
 from onearm.errors import require
-from onearm.learner.strategies.confirm import CENTRE
 from onearm.records import atomic_path, error_columns
 from onearm.reports.records import floats
-from onearm.tasks.physical import MOTION_STREAK
+from onearm.tasks.physical import CENTRES, MOTION_STREAK, TARGET_CENTRE
 
 #: The strokes of a generation other than its own lie within this distance of it on the
 #: generation axis (those made before it to the left, after it to the right).
@@ -87,7 +86,8 @@ def not_ended_reason(cfg: dict, row: dict[str, str], strokes: list[dict], tols: 
     strokes). The reasons are the loop's
     (:func:`onearm.learner.strategies.confirm.confirm`): a repeat outside the band, a
     repeat that could not be measured, the mean of the stroke and its repeats further from
-    the request than ``CENTRE`` of the tolerance; else the motion input's streak."""
+    the request than the task's bound (``tasks.physical.CENTRES``) of the tolerance; else
+    the motion input's streak."""
     cols = [c for c in err_cols if c in MEASURED and row.get(MEASURED[c][0], "") != ""]
     errs = {c: float(row[c]) if row.get(c, "") != "" else math.nan for c in cols}
     if not cols or not all(math.isfinite(e) and abs(e) <= tols[c] for c, e in errs.items()):
@@ -109,12 +109,14 @@ def not_ended_reason(cfg: dict, row: dict[str, str], strokes: list[dict], tols: 
     if confirms and len(scaled) - 1 < int(cfg.get("confirm_strokes", 0)):
         return "a repeat could not be measured"
     if len(scaled) > 1:
+        centres = CENTRES.get(cfg.get("task"), {})
         for j, c in enumerate(cols):
             mean = sum(s[j] for s in scaled) / len(scaled)
-            if abs(mean) > CENTRE:
+            centre = centres.get(c, TARGET_CENTRE)
+            if abs(mean) > centre:
                 unit = MEASURED[c][3]
                 return (f"the mean of the stroke and its {len(scaled) - 1} repeats is "
-                        f"{abs(mean) * tols[c]:.2f} {unit} off, beyond ±{CENTRE * tols[c]:g}"
+                        f"{abs(mean) * tols[c]:.2f} {unit} off, beyond ±{centre * tols[c]:g}"
                         f" {unit}")
     if cfg.get("input_mode") == "motion":
         return f"the motion input ends a run after {MOTION_STREAK} such generations in a row"

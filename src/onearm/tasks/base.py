@@ -85,6 +85,11 @@ class PhysicalTask(Task, Protocol):
     request_field: str
     """The Outcome field the motion input mode asks for (``dx_cm``, ``dheading_deg``)."""
 
+    centre: tuple[float, ...]
+    """Per component of :meth:`scaled_error`: the bound on a confirmed stroke's mean
+    scaled error (``tasks.physical.TARGET_CENTRE`` for a requested value,
+    ``LIMIT_CENTRE`` for a bound)."""
+
     def set_request(self, value: float) -> None:
         """The motion input mode: this generation's requested motion, in the field's units."""
         ...

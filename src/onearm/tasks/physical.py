@@ -37,6 +37,21 @@ MEASURED = ("dx_cm", "dy_cm", "dheading_deg")
 MOTION_STREAK = 5
 TRUE = ("true_dx_cm", "true_dy_cm", "true_dheading_deg")
 
+#: A confirmed stroke's mean measured error (the stroke and its repeats), as a fraction of
+#: the tolerance, on a component the task asks for (the crawl's distance, the turn's
+#: heading). The estimate of a robot whose IMU is misaligned or mis-scaled (within the
+#: datasheet's +-3 % and a 1 degree mounting error) is off by up to ~0.15 cm at 4 cm
+#: (bench/population.py), so a stroke measured at the tolerance's edge may be outside it
+#: in truth; aiming the mean inside half the tolerance leaves that margin.
+TARGET_CENTRE = 0.5
+#: The same on a component that is only a bound (the crawl's heading, "within 5 deg"): a
+#: tenth of the tolerance (0.5 deg of 5) is the margin. The heading estimate is off by
+#: 0.015-0.02 deg (p90, BENCHMARKS.md "The stroke estimator") and by 3 % of the turn with
+#: a mis-scaled gyro (0.15 deg at 5 deg); half the tolerance, as for a target, would refuse
+#: every stroke that turns more than 2.5 deg, which on the default build is most strokes
+#: of 4 cm and more.
+LIMIT_CENTRE = 0.9
+
 
 class _PhysicalTask:
     """Shared parts: the response model, the measured and true columns, the streak of
@@ -127,6 +142,9 @@ class Crawl(_PhysicalTask):
 
     name = "crawl"
     error_columns = ("error_dx_cm", "error_heading_deg")
+    #: the confirmation's bound on the mean scaled error, per component (distance: a
+    #: target; heading: a limit)
+    centre = (TARGET_CENTRE, LIMIT_CENTRE)
     fields = ("dx_cm", "dheading_deg")
     request_field = "dx_cm"  # the motion the motion input mode asks for
 
@@ -219,6 +237,7 @@ class Turn(_PhysicalTask):
 
     name = "turn"
     error_columns = ("error_heading_deg",)
+    centre = (TARGET_CENTRE,)
     fields = ("dheading_deg",)
     request_field = "dheading_deg"
 
@@ -246,3 +265,9 @@ class Turn(_PhysicalTask):
 
     def loss_gradient(self, o: np.ndarray) -> np.ndarray:
         return np.array([-(self.turn - o[0])])
+
+
+#: Per physical task, its error columns' confirmation bounds (its ``centre``), for the
+#: reports that say why a stroke in the band did not end a run.
+CENTRES: dict[str, dict[str, float]] = {
+    t.name: dict(zip(t.error_columns, t.centre)) for t in (Crawl, Turn)}

@@ -1,5 +1,5 @@
 """The root search of ``crawl --distance D``: lines from the home stroke, a regula falsi
-on the measured dx, the heading held within the confirmation's half tolerance, and
+on the measured dx, the heading held within the confirmation's bound, and
 ``cannot_reach`` once no line can make the request."""
 
 import math
@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from onearm.learner.strategies.base import Generation
-from onearm.learner.strategies.confirm import CENTRE
 from onearm.learner.strategies.root_search import (
     DEAD,
     FAR_ENDS,
@@ -19,7 +18,7 @@ from onearm.learner.strategies.root_search import (
     shoulder_share,
 )
 from onearm.robots.base import Outcome
-from onearm.tasks.physical import Crawl
+from onearm.tasks.physical import LIMIT_CENTRE, TARGET_CENTRE, Crawl
 
 
 def ramp(u, reach=8.0, turn=0.5):
@@ -52,7 +51,7 @@ def search_on(robot, search, n=30):
 def test_it_holds_the_request_in_a_few_strokes_along_its_first_line(reach, want):
     search = RootSearch(want, 0.5, 5.0)
     made, u = search_on(lambda u: ramp(u, reach), search)
-    assert u is not None and abs(ramp(u, reach)[0] - want) <= CENTRE * 0.5
+    assert u is not None and abs(ramp(u, reach)[0] - want) <= TARGET_CENTRE * 0.5
     assert len(made) <= 4
     for v, _, _ in made:  # every stroke on the line from home to the first far end
         d = (np.asarray(v) - HOME) / (np.asarray(FAR_ENDS[0]) - HOME)
@@ -96,17 +95,27 @@ def test_a_line_short_of_the_request_gives_way_to_the_next():
 
 
 def test_a_line_that_turns_too_much_gives_way_to_one_with_less_shoulder():
-    # 4 cm on the first line turns 4 * 0.8 = 3.2 deg: more than half the 5 deg tolerance
+    # 4 cm on the first line turns about 4 * 1.2 = 4.8 deg: beyond the confirmation's
+    # bound on a heading (LIMIT_CENTRE of the 5 deg tolerance)
     search = RootSearch(4.0, 0.5, 5.0)
-    made, u = search_on(lambda u: ramp(u, 8.0, turn=0.8), search)
+    assert abs(ramp(search.stroke(), 8.0, turn=1.2)[1]) < 5.0
+    made, u = search_on(lambda u: ramp(u, 8.0, turn=1.2), search)
     assert u is not None
     assert shoulder_share(search.s.lines[search.s.line]) < shoulder_share(FAR_ENDS[0])
-    assert abs(ramp(u, 8.0, turn=0.8)[1]) <= CENTRE * 5.0
+    assert abs(ramp(u, 8.0, turn=1.2)[1]) <= LIMIT_CENTRE * 5.0
+
+
+def test_a_heading_inside_the_bound_is_kept_though_beyond_half_the_tolerance():
+    # 4 cm on the first line turns about 3.2 deg: more than half the 5 deg, within 4.5
+    search = RootSearch(4.0, 0.5, 5.0)
+    made, u = search_on(lambda u: ramp(u, 8.0, turn=0.8), search)
+    assert u is not None and search.s.line == 0
+    assert 2.5 < abs(ramp(u, 8.0, turn=0.8)[1]) <= LIMIT_CENTRE * 5.0
 
 
 def test_when_every_line_turns_too_much_it_gives_up():
     search = RootSearch(4.0, 0.5, 5.0)
-    made, u = search_on(lambda u: (ramp(u)[0], -4.0), search)
+    made, u = search_on(lambda u: (ramp(u)[0], -4.8), search)
     assert u is None and len(made) <= 8
 
 
@@ -158,7 +167,7 @@ def test_a_stroke_within_tolerance_but_not_aimed_is_searched_on_not_confirmed(ma
     strategy.start(run, True)
     near = Outcome(np.zeros(2), dx_cm=4.4, dy_cm=0.0, dheading_deg=-1.0)
     aimed = Outcome(np.zeros(2), dx_cm=4.1, dy_cm=0.0, dheading_deg=-1.0)
-    turning = Outcome(np.zeros(2), dx_cm=4.0, dy_cm=0.0, dheading_deg=-3.0)
+    turning = Outcome(np.zeros(2), dx_cm=4.0, dy_cm=0.0, dheading_deg=-4.7)
     for o, keep in ((near, False), (aimed, True), (turning, False)):
         gen = Generation(1, run.x, {}, outcome=o, converged=True)
         strategy.judge(run, gen)

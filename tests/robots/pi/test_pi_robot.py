@@ -261,7 +261,8 @@ def test_fault_during_training_stops_safely_and_the_run_resumes(tmp_path):
     from onearm.records import read_rows
 
     cfg = RunConfig.from_dict(dict(robot="pi", emulate=True, task="crawl", seed=2,
-                                   tolerance=1e-9, max_generations=6, explore_strokes=2))
+                                   tolerance=1e-9, max_generations=6, explore_strokes=2,
+                                   root_search=False))
     strokes = {"n": 0}
     robot = emulated_pi_robot(seed=2, pwm_root=tmp_path / "pwm")
     tree, bus = robot.devices["tree"], robot.devices["bus"]

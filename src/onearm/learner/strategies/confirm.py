@@ -12,20 +12,14 @@ from onearm.learner.strategies.base import Generation, Run, Strategy
 from onearm.robots.base import Outcome
 from onearm.tasks.base import PhysicalTask, Trial
 
-#: A confirmed stroke's mean measured error (the stroke and its repeats), as a fraction
-#: of the tolerance. The estimate of a robot whose IMU is misaligned or mis-scaled (within
-#: the datasheet's +-3 % and a 1 degree mounting error) is off by up to ~0.15 cm at 4 cm
-#: (bench/population.py), so a stroke measured at the tolerance's edge may be outside it
-#: in truth; aiming the mean inside half the tolerance leaves that margin.
-CENTRE = 0.5
 
 
 def confirm(task: PhysicalTask, y: np.ndarray, n: int, trial: Trial, first: Outcome
             ) -> tuple[bool, list[float]]:
     """Repeat stroke ``y`` through ``trial`` until ``n`` repeats were measured (each shown
     to the task). True when every repeat is within tolerance and the mean error of
-    ``first`` (the generation's own stroke) and the repeats is within ``CENTRE`` of the
-    tolerance on every component; also the repeats' misses. Stops at the first measured
+    ``first`` (the generation's own stroke) and the repeats is within ``task.centre`` of
+    the tolerance on every component; also the repeats' misses. Stops at the first measured
     repeat outside tolerance; an unmeasurable repeat (NaN: the robot never came to rest)
     is neither for nor against and is made again, at most ``n`` times."""
     misses: list[float] = []
@@ -43,7 +37,7 @@ def confirm(task: PhysicalTask, y: np.ndarray, n: int, trial: Trial, first: Outc
         errors.append(task.scaled_error(o))
     if len(errors) < n + 1:
         return False, misses
-    return bool(np.all(np.abs(np.mean(errors, axis=0)) <= CENTRE)), misses
+    return bool(np.all(np.abs(np.mean(errors, axis=0)) <= np.asarray(task.centre))), misses
 
 
 class Confirmation(Strategy):

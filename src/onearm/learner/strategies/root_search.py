@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from onearm.learner.strategies.base import Generation, Run, Strategy
-from onearm.learner.strategies.confirm import CENTRE
 from onearm.learner.strategies.fit import fit_outputs
 from onearm.robots.base import Outcome
+from onearm.tasks.physical import LIMIT_CENTRE, TARGET_CENTRE
 
 #: The home stroke (fractions of each servo's range): the tip in the air, no motion.
 HOME = (0.5, 0.5)
@@ -101,7 +101,7 @@ class RootSearch:
     (``(DEAD, -D)`` standing for an unmade short stroke), clipped to the line. A line is
     given up when its far end is measured short of the request (it is the most the line
     gives; on the last line the far end is measured twice), or when a stroke within the
-    distance's tolerance turns more than ``CENTRE`` of the heading tolerance (a
+    distance's tolerance turns more than ``LIMIT_CENTRE`` of the heading tolerance (a
     confirmed stroke's mean heading must be within it: the next line of a smaller
     shoulder share, which turns less per cm); the next line starts at the same t."""
 
@@ -119,10 +119,11 @@ class RootSearch:
         self.s = RootState(lines, 0, [], [None] * len(lines), False, float(t))
 
     def aimed(self, dx_cm: float, dheading_deg: float) -> bool:
-        """Whether a reading is within ``CENTRE`` of the tolerance on both components,
+        """Whether a reading is within the confirmation's bounds on both components
+        (``TARGET_CENTRE`` of the distance's tolerance, ``LIMIT_CENTRE`` of the heading's),
         where the mean of a confirmed stroke's readings must be."""
-        return bool(abs(dx_cm - self.D) <= CENTRE * self.tol
-                    and abs(dheading_deg) <= CENTRE * self.htol)
+        return bool(abs(dx_cm - self.D) <= TARGET_CENTRE * self.tol
+                    and abs(dheading_deg) <= LIMIT_CENTRE * self.htol)
 
     def stroke(self, t: float | None = None) -> np.ndarray:
         """The stroke at ``t`` (default: the one proposed) on the current line."""
@@ -155,11 +156,11 @@ class RootSearch:
         dh = float(np.mean([h for _, h in ok]))
         if t >= 1 - 1e-9:
             self.s.far_dx[self.s.line] = dx
-        if abs(dx - self.D) <= self.tol and abs(dh) > CENTRE * self.htol:
+        if abs(dx - self.D) <= self.tol and abs(dh) > LIMIT_CENTRE * self.htol:
             # this line turns too much at this distance for a confirmed stroke: one
             # that turns less per cm
             return self._next_line(turns_less=True)
-        if t >= 1 - 1e-9 and dx < self.D - CENTRE * self.tol:
+        if t >= 1 - 1e-9 and dx < self.D - TARGET_CENTRE * self.tol:
             return self._next_line()  # the most this line gives is short of a confirmed stroke
         self.s.t = self._next_t()
         return self.stroke()
@@ -182,7 +183,7 @@ class RootSearch:
             self.s.t = float(np.clip(self.s.t, DEAD, 1.0))
             return self.stroke()
         short = [(v, k) for k, v in enumerate(self.s.far_dx)
-                 if v is not None and v < self.D - CENTRE * self.tol]
+                 if v is not None and v < self.D - TARGET_CENTRE * self.tol]
         if not short:
             return None
         self.s.far_twice = True
@@ -259,7 +260,7 @@ class RootSearchStrategy(Strategy):
 
     def judge(self, run: Run, gen: Generation) -> None:
         # confirm only a stroke whose reading could pass the confirmation (its mean within
-        # CENTRE of the tolerance): one more search stroke costs less than two repeats
+        # the task's centre): one more search stroke costs less than two repeats
         if gen.converged and not self.search.aimed(gen.outcome.dx_cm,
                                                    gen.outcome.dheading_deg):
             gen.converged = False
