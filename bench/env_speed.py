@@ -1,4 +1,4 @@
-"""Gymnasium env speed: steps (strokes) per second of Crawler-v2 and CrawlerGoal-v0.
+"""Gymnasium env speed: steps (strokes) per second of Crawler-v2 and CrawlerGoal-v1.
 
 Run: .venv/bin/python bench/env_speed.py [--steps 100] [--repeats 3] [--before 12fd90b]
 
@@ -75,7 +75,7 @@ def main() -> None:
     n_render = max(1, args.steps // 5)
     rows = [("robot", "SimRobot.perform alone (no trace)", args.steps),
             ("v2", "onearm/Crawler-v2 (gymnasium.make)", args.steps),
-            ("goal", "onearm/CrawlerGoal-v0 (gymnasium.make)", args.steps),
+            ("goal", "onearm/CrawlerGoal-v1 (gymnasium.make)", args.steps),
             ("render", "onearm/Crawler-v2, rgb_array_list 20 fps 320x240", n_render)]
     if args.before:
         old = _old_env(args.before)
@@ -90,7 +90,7 @@ def main() -> None:
         if args.before:
             times["before"].append(_run_env(old, (actions + 1.0) / 2.0, 50))
         times["v2"].append(_run_env(lambda: gym.make("onearm/Crawler-v2"), actions, 50))
-        times["goal"].append(_run_env(lambda: gym.make("onearm/CrawlerGoal-v0"), actions, 10))
+        times["goal"].append(_run_env(lambda: gym.make("onearm/CrawlerGoal-v1"), actions, 10))
         times["render"].append(_run_env(
             lambda: gym.make("onearm/Crawler-v2", render_mode="rgb_array_list"),
             actions[:n_render], 50))

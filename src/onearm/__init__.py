@@ -8,7 +8,7 @@ simulated chip, the stroke estimator), ``hardware`` (drivers and fake devices), 
 ``reports``, ``baselines`` and ``cli``.
 
 Importing onearm registers the Gymnasium environments ``onearm/Crawler-v2`` and
-``onearm/CrawlerGoal-v0`` (see :mod:`onearm.env`) as soon as Gymnasium itself is imported,
+``onearm/CrawlerGoal-v1`` (see :mod:`onearm.env`) as soon as Gymnasium itself is imported,
 by their entry-point strings: importing onearm imports neither Gymnasium nor MuJoCo.
 """
 
@@ -17,7 +17,7 @@ import sys
 __version__ = "0.1.0"
 
 GYM_ENV_ID = "onearm/Crawler-v2"
-GYM_GOAL_ENV_ID = "onearm/CrawlerGoal-v0"
+GYM_GOAL_ENV_ID = "onearm/CrawlerGoal-v1"
 #: id, entry point, strokes per episode
 GYM_ENVS = ((GYM_ENV_ID, "onearm.env:OnearmCrawlerEnv", 50),
             (GYM_GOAL_ENV_ID, "onearm.env:OnearmCrawlerGoalEnv", 10))

@@ -149,6 +149,121 @@ def _range(value, what: str, limit: float, unit: str) -> tuple[float, float]:
     return lo, hi
 
 
+ENVELOPE_STEP_DEG = 15.0  # the grid of strokes the default requests are drawn within, deg
+_ENVELOPES: dict[tuple, "Reachable"] = {}  # per process: one robot's envelope, measured once
+
+
+def _merge(intervals) -> list[tuple[float, float]]:
+    """Closed intervals ``(low, high)`` merged where they overlap, sorted."""
+    out: list[list[float]] = []
+    for lo, hi in sorted(intervals):
+        if out and lo <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], hi)
+        else:
+            out.append([lo, hi])
+    return [(lo, hi) for lo, hi in out]
+
+
+def _uniform_over(rng, intervals) -> float:
+    """One value drawn uniformly over the union of disjoint ``intervals`` (by length; if
+    all are points, one of them), by one draw of ``rng``."""
+    lengths = np.array([hi - lo for lo, hi in intervals])
+    u = rng.uniform(0.0, 1.0)
+    if lengths.sum() <= 0.0:
+        return float(intervals[min(int(u * len(intervals)), len(intervals) - 1)][0])
+    ends = np.cumsum(lengths)
+    k = min(int(np.searchsorted(ends, u * ends[-1])), len(intervals) - 1)
+    return float(min(intervals[k][1], intervals[k][0] + u * ends[-1] - (ends[k] - lengths[k])))
+
+
+class Reachable:
+    """The strokes a robot can make: the true (dx_cm, dheading_deg) of a grid of strokes over
+    the action box, each from home, extended between neighbouring strokes linearly (each
+    grid cell as two triangles of the action plane). :meth:`band` is the heading changes
+    reachable at a forward displacement, :meth:`sample` draws a request from them and
+    :meth:`action_for` is the action the interpolation says makes a request (an open-loop
+    baseline).
+
+    Args:
+        actions: (n_shoulder, n_elbow, 2) the grid's actions in [-1, 1].
+        motions: (n_shoulder, n_elbow, 2) their true (dx_cm, dheading_deg).
+    """
+
+    def __init__(self, actions, motions):
+        self.actions = np.asarray(actions, dtype=float)
+        self.motions = np.asarray(motions, dtype=float)
+        n0, n1 = self.motions.shape[:2]
+        i, j = np.meshgrid(np.arange(n0 - 1), np.arange(n1 - 1), indexing="ij")
+        a, b, c, d = (k.ravel() for k in (i * n1 + j, (i + 1) * n1 + j, i * n1 + j + 1,
+                                           (i + 1) * n1 + j + 1))
+        self.triangles = np.concatenate([np.stack([a, b, d], 1), np.stack([a, c, d], 1)])
+        self._xy = self.motions.reshape(-1, 2)[self.triangles]  # (T, 3, 2) dx, dheading
+        lo, hi = self._xy[..., 0].min(1), self._xy[..., 0].max(1)
+        self.dx_cm = _merge(zip(lo.tolist(), hi.tolist()))  # the reachable dx, intervals
+
+    @classmethod
+    def measure(cls, robot, step_deg: float = ENVELOPE_STEP_DEG) -> "Reachable":
+        """The grid of ``robot`` (a SimRobot, settled at home): strokes ``step_deg`` apart
+        over each servo's range, ends included, each from the same start state."""
+        lim = robot.limits_deg
+        n = [max(2, int(round((hi - lo) / step_deg)) + 1) for lo, hi in lim]
+        actions = np.stack(np.meshgrid(np.linspace(-1, 1, n[0]), np.linspace(-1, 1, n[1]),
+                                       indexing="ij"), -1)
+        start = robot.get_state()
+        motions = np.empty_like(actions)
+        for idx in np.ndindex(n[0], n[1]):
+            robot.set_state(start)
+            o = robot.perform(lim[:, 0] + np.ptp(lim, axis=1) * (actions[idx] + 1.0) / 2.0)
+            motions[idx] = o.true_dx_cm, o.true_dheading_deg
+        robot.set_state(start)
+        return cls(actions, motions)
+
+    def band(self, dx_cm: float) -> list[tuple[float, float]]:
+        """The heading changes (deg) reachable with a forward stroke of ``dx_cm``: disjoint
+        intervals (low, high), sorted; empty beyond the robot's reach."""
+        x, y = self._xy[..., 0], self._xy[..., 1]
+        x1, y1 = np.roll(x, -1, 1), np.roll(y, -1, 1)  # each triangle's 3 edges
+        cross = (np.minimum(x, x1) <= dx_cm) & (dx_cm <= np.maximum(x, x1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at = np.where(x1 != x, y + (y1 - y) * (dx_cm - x) / (x1 - x), y)
+        lo = np.where(cross, np.minimum(at, np.where(x1 != x, at, y1)), np.inf).min(1)
+        hi = np.where(cross, np.maximum(at, np.where(x1 != x, at, y1)), -np.inf).max(1)
+        keep = lo <= hi
+        return _merge(zip(lo[keep].tolist(), hi[keep].tolist()))
+
+    def dx_within(self, low: float, high: float) -> list[tuple[float, float]]:
+        """The reachable forward displacements within ``low..high`` cm, intervals."""
+        return [(max(lo, low), min(hi, high)) for lo, hi in self.dx_cm
+                if lo <= high and hi >= low]
+
+    def sample(self, rng, dx_cm: tuple[float, float]) -> tuple[float, float]:
+        """A request (dx_cm, dheading_deg): dx uniform over the reachable part of ``dx_cm``,
+        then the heading uniform over :meth:`band` there (two draws of ``rng``)."""
+        dx = _uniform_over(rng, self.dx_within(*dx_cm))
+        return dx, _uniform_over(rng, self.band(dx))
+
+    def action_for(self, goal) -> np.ndarray:
+        """The action in [-1, 1] whose stroke the interpolation puts at ``goal`` (dx_cm,
+        dheading_deg): in a triangle holding it, by its barycentric weights; outside the
+        envelope, the grid's stroke nearest to it (cm and deg alike)."""
+        g = np.asarray(goal, dtype=float)
+        p0, e1, e2 = self._xy[:, 0], self._xy[:, 1] - self._xy[:, 0], self._xy[:, 2] - self._xy[:, 0]
+        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        r = g - p0
+        ok = np.abs(det) > 1e-12
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(ok, (r[:, 0] * e2[:, 1] - r[:, 1] * e2[:, 0]) / det, -np.inf)
+            v = np.where(ok, (e1[:, 0] * r[:, 1] - e1[:, 1] * r[:, 0]) / det, -np.inf)
+        inside = np.minimum(np.minimum(u, v), 1.0 - u - v)
+        acts = self.actions.reshape(-1, 2)
+        t = int(np.argmax(inside))
+        if inside[t] < -1e-9:
+            flat = self.motions.reshape(-1, 2)
+            return acts[int(np.argmin(np.hypot(*(flat - g).T)))].copy()
+        a = acts[self.triangles[t]]
+        return np.clip(a[0] + u[t] * (a[1] - a[0]) + v[t] * (a[2] - a[0]), -1.0, 1.0)
+
+
 class _CrawlerBase(require("gymnasium", "gym").Env):
     """What both environments share: the robot, the action, rendering and pickling (see
     the module docstring)."""
@@ -400,14 +515,25 @@ class OnearmCrawlerGoalEnv(_CrawlerBase):
     """
 
     def __init__(self, render_mode: str | None = None, goal_dx_cm=(1.0, 8.0),
-                 goal_dheading_deg=(0.0, 0.0), heading_weight: float = 1.0,
+                 goal_dheading_deg=None, heading_weight: float = 1.0,
                  tolerance_cm: float = 0.5, tolerance_deg: float = 0.5, **kwargs):
         from gymnasium import spaces
 
         super().__init__(render_mode=render_mode, **kwargs)
         self.goal_dx_cm = _range(goal_dx_cm, "goal_dx_cm", MOTION_LIMITS[0], "cm")
-        self.goal_dheading_deg = _range(goal_dheading_deg, "goal_dheading_deg",
-                                        MOTION_LIMITS[2], "degrees")
+        #: the robot's envelope the requests are drawn within, or None (a heading range given)
+        self.reachable: Reachable | None = None
+        if goal_dheading_deg is None:
+            self.goal_dheading_deg = None
+            self.reachable = self._envelope()
+            if not self.reachable.dx_within(*self.goal_dx_cm):
+                lo, hi = self.reachable.dx_cm[0][0], self.reachable.dx_cm[-1][1]
+                raise BadInput(f"goal_dx_cm {goal_dx_cm!r} is beyond this robot's strokes "
+                               f"(dx {lo:.1f}..{hi:.1f} cm on its {ENVELOPE_STEP_DEG:g} deg "
+                               "grid): give a range within it, or goal_dheading_deg too")
+        else:
+            self.goal_dheading_deg = _range(goal_dheading_deg, "goal_dheading_deg",
+                                            MOTION_LIMITS[2], "degrees")
         self.heading_weight = _number(heading_weight, "heading_weight")
         self.tolerance_cm = _number(tolerance_cm, "tolerance_cm")
         self.tolerance_deg = _number(tolerance_deg, "tolerance_deg")
@@ -417,6 +543,19 @@ class OnearmCrawlerGoalEnv(_CrawlerBase):
             "achieved_goal": spaces.Box(-g, g, dtype=np.float32),
             "desired_goal": spaces.Box(-g, g, dtype=np.float32)})
         self.goal = np.zeros(2, dtype=np.float32)
+
+    def _envelope(self) -> Reachable:
+        """This robot's :class:`Reachable`, measured once per process (a noise-seeded robot
+        of the env's model, parameters, IMU and stroke: 169 strokes on the nominal one)."""
+        key = (self.xml_path, self.params.to_toml(), repr(self.imu_config), repr(self.stroke))
+        if key not in _ENVELOPES:
+            from onearm.robots.sim.robot import SimRobot
+
+            robot = SimRobot(seed=0, imu=self.imu_config, gait=self.stroke, trace=False,
+                             xml_path=self.xml_path, params=self.params)
+            _ENVELOPES[key] = Reachable.measure(robot)
+            robot.close()
+        return _ENVELOPES[key]
 
     def _obs(self) -> dict[str, np.ndarray]:
         return {"observation": self._last.copy(),
@@ -440,17 +579,45 @@ class OnearmCrawlerGoalEnv(_CrawlerBase):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         goal = (options or {}).get("goal")
-        if goal is None:
+        made_by = None
+        if goal is None and self.reachable is None:
             goal = (self.np_random.uniform(*self.goal_dx_cm),
                     self.np_random.uniform(*self.goal_dheading_deg))
-        else:
+        elif goal is not None:
             dx = _range((goal[0], goal[0]), "goal dx_cm", MOTION_LIMITS[0], "cm")[0]
             dh = _range((goal[1], goal[1]), "goal dheading_deg", MOTION_LIMITS[2], "degrees")[0]
             goal = (dx, dh)
-        self.goal = np.array(goal, dtype=np.float32)
         info = self._reset_robot()
+        if goal is None:
+            goal, made_by = self._reachable_goal()
+            info["goal_action"] = made_by.tolist()
+        self.goal = np.array(goal, dtype=np.float32)
         info["goal"] = self.goal.tolist()
         return self._obs(), info
+
+    def _reachable_goal(self) -> tuple[tuple[float, float], np.ndarray]:
+        """A request this robot makes, and the action that made it: a point drawn from
+        the envelope (:meth:`Reachable.sample`), the action the envelope puts there, and
+        the true motion of that stroke from home made on the robot just reset (then put
+        back: the episode starts from the same state); drawn again (at most 20 times)
+        while that stroke's dx falls outside ``goal_dx_cm``."""
+        robot, lo, hi = self.robot, *self.goal_dx_cm
+        on_step, robot.on_step = robot.on_step, None  # no video frames of it
+        try:
+            for _ in range(20):
+                action = self.reachable.action_for(self.reachable.sample(self.np_random,
+                                                                         self.goal_dx_cm))
+                start = robot.get_state()  # its noise generator too: the env's, drawn on
+                o = robot.perform(self._angles(action)[1])
+                robot.set_state(start)
+                if lo - 1e-9 <= o.true_dx_cm <= hi + 1e-9:
+                    break
+            else:
+                raise BadInput(f"goal_dx_cm {self.goal_dx_cm!r}: 20 strokes drawn for it "
+                               "went elsewhere: give a wider range, or goal_dheading_deg too")
+        finally:
+            robot.on_step = on_step
+        return (float(o.true_dx_cm), float(o.true_dheading_deg)), action
 
     def step(self, action):
         o, measured, info = self._perform(action)

@@ -13,7 +13,7 @@ import pytest
 
 pytestmark = [pytest.mark.needs("gymnasium", "gym"), pytest.mark.needs("mujoco", "gym")]
 
-IDS = ("onearm/Crawler-v2", "onearm/CrawlerGoal-v0")
+IDS = ("onearm/Crawler-v2", "onearm/CrawlerGoal-v1")
 
 
 def make_env(**kw):
@@ -61,13 +61,13 @@ def test_import_onearm_registers_cheaply():
             "import gymnasium\n"
             "assert gymnasium.spec('onearm/Crawler-v2').entry_point == "
             "'onearm.env:OnearmCrawlerEnv'\n"
-            "assert gymnasium.spec('onearm/CrawlerGoal-v0').entry_point == "
+            "assert gymnasium.spec('onearm/CrawlerGoal-v1').entry_point == "
             "'onearm.env:OnearmCrawlerGoalEnv'\n"
             "assert 'mujoco' not in sys.modules and 'onearm.env' not in sys.modules\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     # gymnasium first, onearm second: registered at once
-    code = "import gymnasium, onearm; gymnasium.spec('onearm/CrawlerGoal-v0')"
+    code = "import gymnasium, onearm; gymnasium.spec('onearm/CrawlerGoal-v1')"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
 
@@ -96,7 +96,7 @@ def test_make_registered_with_time_limits():
     # the home pose (60, 90) deg as an action in [-1, 1]
     assert obs[3:].tolist() == pytest.approx([-1 / 3, 0.0], abs=1e-6)
     env.close()
-    assert gym.spec("onearm/CrawlerGoal-v0").max_episode_steps == 10
+    assert gym.spec("onearm/CrawlerGoal-v1").max_episode_steps == 10
 
 
 def test_action_box_maps_onto_each_servo_range():

@@ -11,7 +11,7 @@ import pytest
 
 pytestmark = [pytest.mark.needs("gymnasium", "gym"), pytest.mark.needs("mujoco", "gym")]
 
-IDS = ("onearm/Crawler-v2", "onearm/CrawlerGoal-v0")
+IDS = ("onearm/Crawler-v2", "onearm/CrawlerGoal-v1")
 
 
 def _same(a, b) -> bool:
@@ -68,7 +68,7 @@ def test_sync_vector_env():
 
     import onearm  # noqa: F401
 
-    envs = gym.vector.SyncVectorEnv([lambda: gym.make("onearm/CrawlerGoal-v0")] * 3)
+    envs = gym.vector.SyncVectorEnv([lambda: gym.make("onearm/CrawlerGoal-v1")] * 3)
     obs, info = envs.reset(seed=0)
     assert obs["desired_goal"].shape == (3, 2) and len(set(obs["desired_goal"][:, 0])) == 3
     actions = np.array([[0.5, 0.8], [0.7, 0.9], [-1.0, -1.0]], dtype=np.float32)

@@ -71,7 +71,7 @@ def test_record_stroke_video_writes_every_frame(no_opengl, tmp_path):
     from onearm.env import RecordStrokeVideo
 
     strokes = 2
-    env = RecordStrokeVideo(gym.make("onearm/CrawlerGoal-v0", render_mode="rgb_array_list",
+    env = RecordStrokeVideo(gym.make("onearm/CrawlerGoal-v1", render_mode="rgb_array_list",
                                      **SMALL), str(tmp_path / "ours"),
                             episode_trigger=lambda e: True)
     assert env.frames_per_sec == 10
@@ -84,7 +84,7 @@ def test_record_stroke_video_writes_every_frame(no_opengl, tmp_path):
     assert n > 5 * strokes and secs > 1.0  # many frames a stroke, at the robot's speed
 
     # Gymnasium's own RecordVideo keeps one frame per step, whatever the mode
-    env = RecordVideo(gym.make("onearm/CrawlerGoal-v0", render_mode="rgb_array_list", **SMALL),
+    env = RecordVideo(gym.make("onearm/CrawlerGoal-v1", render_mode="rgb_array_list", **SMALL),
                       str(tmp_path / "gym"), episode_trigger=lambda e: True)
     env.reset(seed=0)
     for _ in range(strokes):
