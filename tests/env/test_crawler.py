@@ -78,9 +78,11 @@ def test_old_id_names_the_new_one():
 
     import onearm  # noqa: F401
 
-    with pytest.raises(DeprecatedEnv, match=r"onearm/Crawler-v2"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        gym.make("onearm/Crawler-v1")
+    for old, new in (("onearm/Crawler-v1", "onearm/Crawler-v2"),
+                     ("onearm/CrawlerGoal-v0", "onearm/CrawlerGoal-v1")):
+        with pytest.raises(DeprecatedEnv, match=new), warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            gym.make(old)
 
 
 def test_make_registered_with_time_limits():

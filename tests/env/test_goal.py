@@ -1,6 +1,7 @@
-"""``onearm/CrawlerGoal-v0``: the request drawn per episode by the seed, in the
-observation; the reward its measured error; its best action differs from request to
-request and is not the corner (1, 1) (a coarse grid); Crawler-v2's lies on the box's edge."""
+"""``onearm/CrawlerGoal-v1``: the request drawn per episode by the seed, in the
+observation, by default one the robot makes (its envelope, a stroke made at reset); the
+reward its measured error; its best action differs from request to request and is not the
+corner (1, 1) (a coarse grid); Crawler-v2's lies on the box's edge."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ def test_goal_drawn_per_episode_from_the_range_by_the_seed():
         obs, info = env.reset(seed=seed)
         g = obs["desired_goal"]
         assert 2.0 <= g[0] <= 6.0 and -3.0 <= g[1] <= 0.0 and info["goal"] == g.tolist()
+        assert "goal_action" not in info  # a heading range given: no envelope, no stroke
         goals.append(g.tolist())
     assert len({tuple(g) for g in goals}) == 6  # the reset observation is not always the same
     assert env.reset(seed=4)[0]["desired_goal"].tolist() == goals[4]
@@ -33,7 +35,64 @@ def test_goal_drawn_per_episode_from_the_range_by_the_seed():
     # the goal stays for the episode
     obs = env.step(np.zeros(2, dtype=np.float32))[0]
     assert obs["desired_goal"].tolist() == later[-1]
+    assert env.reachable is None
     env.close()
+
+
+def test_reachable_set_of_a_linear_robot():
+    """The envelope on a made-up robot whose strokes are linear in the action: dx = 5 (s +
+    1) cm, dheading = e - 2 s deg (s, e the shoulder and elbow actions): the band at each dx
+    is 2 deg wide, exactly; a request inside is inverted to its action; draws stay inside."""
+    from onearm.env import Reachable
+
+    s, e = np.meshgrid(np.linspace(-1, 1, 5), np.linspace(-1, 1, 4), indexing="ij")
+    reach = Reachable(np.stack([s, e], -1), np.stack([5 * (s + 1), e - 2 * s], -1))
+    assert reach.dx_cm == [(0.0, 10.0)]
+    assert reach.dx_within(8.0, 12.0) == [(8.0, 10.0)] and reach.dx_within(11.0, 12.0) == []
+    assert reach.band(7.5) == [pytest.approx((-2.0, 0.0))]
+    assert reach.band(10.0) == [pytest.approx((-3.0, -1.0))] and reach.band(10.5) == []
+    assert reach.action_for((7.5, -0.25)) == pytest.approx([0.5, 0.75])
+    assert reach.action_for((30.0, -2.9)) == pytest.approx([1.0, -1.0])  # the nearest stroke
+    rng = np.random.default_rng(0)
+    draws = np.array([reach.sample(rng, (2.0, 8.0)) for _ in range(200)])
+    sh = draws[:, 0] / 5 - 1
+    assert np.all((2.0 <= draws[:, 0]) & (draws[:, 0] <= 8.0))
+    assert np.all(np.abs(draws[:, 1] + 2 * sh) <= 1.0 + 1e-9)
+    assert draws[:, 1].std() > 0.5  # spread over the band, not on one line
+    again = np.random.default_rng(0)
+    assert reach.sample(again, (2.0, 8.0)) == tuple(draws[0])
+
+
+@pytest.mark.slow  # the envelope (169 strokes, once per process) and 2 strokes a request
+def test_default_requests_are_made_by_a_stroke_and_seeded():
+    """The default build's nominal robot: each default request (dx 1..8 cm) is the true
+    motion of a stroke made at reset; that stroke made again in the episode scores within
+    0.5 cm of it (the reward: the IMU's estimate); the requests turn as the build does
+    (clockwise, more the further); the seed reproduces them; a range beyond the robot's
+    reach is refused naming it."""
+    from onearm.errors import BadInput
+
+    env = make_env()
+    goals = []
+    for seed in range(12):
+        obs, info = env.reset(seed=seed)
+        g = obs["desired_goal"]
+        assert 1.0 <= g[0] <= 8.0 and info["goal"] == g.tolist()
+        r = env.step(np.array(info["goal_action"], dtype=np.float32))[1]
+        assert r > -0.5, (g, info["goal_action"], r)
+        goals.append(g.tolist())
+    goals = np.array(goals)
+    assert len({tuple(g) for g in goals}) == 12 and np.ptp(goals[:, 0]) > 3.0
+    long = goals[goals[:, 0] >= 4.0]
+    assert np.all(long[:, 1] < -1.0) and np.corrcoef(goals.T)[0, 1] < -0.5
+    first, info = env.reset(seed=5)
+    again = make_env().reset(seed=5)
+    assert first["desired_goal"].tolist() == goals[5].tolist()
+    assert again[0]["desired_goal"].tolist() == goals[5].tolist()
+    assert again[1]["goal_action"] == info["goal_action"]
+    env.close()
+    with pytest.raises(BadInput, match=r"goal_dx_cm \(20.0, 30.0\) is beyond this robot"):
+        make_env(goal_dx_cm=(20.0, 30.0))
 
 
 def test_goal_given_in_options_and_bad_goals_refused():
@@ -84,9 +143,9 @@ def test_success_within_tolerance():
 
 @pytest.mark.slow  # 169 + 25 simulated strokes: the grid is the point
 @pytest.mark.parametrize("build", [None, "straight"])
-def test_default_requests_are_made_and_the_best_action_is_not_a_corner(build):
+def test_straight_requests_and_the_best_action_is_not_a_corner(build):
     """A 13 x 13 grid over the action box (15 deg steps) on the nominal robot: every
-    request of the default range (1..8 cm) is made within 0.5 cm on the straight build,
+    straight request of 1..8 cm (CrawlerGoal-v0's default) is made within 0.5 cm on the straight build,
     its heading too; the default build (its arm's plane turned 15 deg right) makes each
     within the grid's spacing by a stroke within 5 deg of heading, the crawl task's rule,
     but none from 4 cm on straight: its strokes turn it as they crawl;
