@@ -3,26 +3,33 @@
 Usage::
 
     import gymnasium, onearm               # importing onearm registers the ids
-    env = gymnasium.make("onearm/CrawlerGoal-v0")          # crawl a requested stroke
+    env = gymnasium.make("onearm/CrawlerGoal-v1")          # crawl a requested stroke
     obs, info = env.reset(seed=0)                          # obs["desired_goal"]: the request
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 Two environments share the robot, the action and the rendering:
 
-``onearm/CrawlerGoal-v0`` (:class:`OnearmCrawlerGoalEnv`, 10 strokes an episode): the
+``onearm/CrawlerGoal-v1`` (:class:`OnearmCrawlerGoalEnv`, 10 strokes an episode): the
 goal-conditioned task. Each episode requests a stroke, ``desired_goal`` = (dx_cm,
-dheading_deg), drawn uniformly from ``goal_dx_cm`` x ``goal_dheading_deg`` by the env's
-seeded generator (``reset(options={"goal": [dx, dh]})`` sets it). The reward is the
-measured error, negative: ``-hypot(dx - goal_dx, heading_weight * (dheading -
-goal_dheading))`` in cm (``heading_weight``: cm per degree, default 1), so the best action
-is the stroke that makes the request, inside the action box. The default request range
-is dx 1..8 cm straight ahead: the nominal robot's longest stroke is about 10 cm (the
-shoulder near 165 deg, the elbow at 180 deg). The straight build (``robot_config=
-"straight"``) makes every such request within 0.5 cm, heading included (it turns by at
-most 0.4 deg a stroke); the default build, its arm's plane turned 15 deg to the right,
-turns clockwise as it crawls (its 4 cm strokes by about 2 deg, its longest by 6), so a
-straight request costs it about a cm per degree it turns: ask it for a heading range
-(``goal_dheading_deg``, e.g. (-5, 0)) or weigh the heading less (``heading_weight``).
+dheading_deg), one the robot can make: by default the true motion of a stroke made at
+reset on the robot just reset (then put back home), an action the robot's envelope
+(:class:`Reachable`: a 15 deg grid of strokes, measured once per process, 169 strokes on
+the nominal robot) puts at a point drawn from its reachable set, dx uniform over
+``goal_dx_cm`` (default 1..8 cm) and the heading uniform over what the robot reaches at
+that dx; drawn again while the stroke's dx falls outside ``goal_dx_cm`` (1.25 strokes a
+reset on the nominal robot). So the requests follow the build: the default build, its
+arm's plane turned 15 deg to the right, turns clockwise as it crawls, and its requests
+with it (1..2 cm: -0.4..-2.3 deg, 7..8 cm: -4..-5.5 deg); the straight build
+(``robot_config="straight"``) asks for nearly straight strokes. ``info["goal_action"]``
+is the action that made the request (an open-loop reference: made again in the episode it
+scores within 0.5 cm, the IMU's estimate against the truth). ``goal_dheading_deg=(low,
+high)`` draws requests uniformly from ``goal_dx_cm`` x ``goal_dheading_deg`` instead, made
+or not (v0's default was (0, 0): straight requests, about 7 % of which the default build
+makes within 0.5 cm on a 15 deg grid); ``reset(options={"goal": [dx, dh]})`` sets it. The
+reward is the measured error, negative: ``-hypot(dx - goal_dx, heading_weight * (dheading
+- goal_dheading))`` in cm (``heading_weight``: cm per degree, default 1), so the best
+action is the stroke that makes the request, inside the action box. The nominal robot's
+longest stroke is about 10 cm (the shoulder near 165 deg, the elbow at 180 deg).
 The observation is a Dict as Gymnasium-Robotics' goal environments have it (``observation``,
 ``achieved_goal``: the last stroke's measured (dx_cm, dheading_deg), ``desired_goal``), with
 :meth:`~OnearmCrawlerGoalEnv.compute_reward` for hindsight relabelling; flatten it with
@@ -79,6 +86,11 @@ Registration: ``import onearm`` registers both ids with Gymnasium by their entry
 strings (this module, and MuJoCo, are imported only by ``gymnasium.make``).
 
 Version history:
+    CrawlerGoal-v1: default requests the robot can make (above); v0 drew them from
+        ``goal_dx_cm`` x ``goal_dheading_deg`` = (0, 0), straight requests the default
+        build (from 2026-12-17) mostly cannot make. ``onearm/CrawlerGoal-v0`` is no longer
+        registered: ``gymnasium.make`` of it says it is deprecated and names v1 (v0's
+        requests: ``goal_dheading_deg=(0, 0)``). ``info["goal_action"]``.
     Crawler-v2, CrawlerGoal-v0: actions in [-1, 1] (v1: [0, 1]); the goal-conditioned
         env; ``rgb_array_list`` frames during each stroke; pickling; a non-finite action
         refused (v1 put NaN into the observation); ``robot_config`` and ``variant``.
@@ -504,11 +516,13 @@ class OnearmCrawlerEnv(_CrawlerBase):
 
 
 class OnearmCrawlerGoalEnv(_CrawlerBase):
-    """``onearm/CrawlerGoal-v0``: make the requested stroke (see the module docstring).
+    """``onearm/CrawlerGoal-v1``: make the requested stroke (see the module docstring).
 
     Args:
         goal_dx_cm: (low, high) of the requested forward displacement, cm.
-        goal_dheading_deg: (low, high) of the requested heading change, degrees (CCW +).
+        goal_dheading_deg: None (default): requests the robot makes, their heading what it
+            reaches at the drawn dx; or (low, high) of the requested heading change,
+            degrees (CCW +), drawn uniformly whether made or not.
         heading_weight: cm of reward per degree of heading error.
         tolerance_cm, tolerance_deg: ``info["is_success"]`` when both errors are within.
         Other arguments: as :class:`OnearmCrawlerEnv` (module docstring).
