@@ -2,6 +2,7 @@
 
 import copy
 import json
+import math
 
 import numpy as np
 import pytest
@@ -84,3 +85,18 @@ def test_the_loss_of_a_stroke():
     assert Crawl(None, 0.1, 2.0).loss(stroke(3.0, 1.9)) == -3.0
     assert Crawl(None, 0.1, 2.0).loss(stroke(3.0, -4.0)) == pytest.approx(-1.0)
     assert Turn(-2.0, 0.5).loss(stroke(0.0, -1.0)) == 0.5
+
+
+def test_distance_max_takes_no_stroke_that_turns_too_far_as_its_best():
+    # the 9 cm strokes turn 6 deg: beyond the 5 deg, so the best is the 3.3 cm one and the
+    # run converges on it (before, the turning 9 cm held the best out of reach forever)
+    task = Crawl(None, 0.5, 5.0, patience=3)
+    verdicts = []
+    for dx, dh in [(3.0, -1.0), (9.0, -6.0), (3.3, -1.2), (9.1, -6.1), (3.2, -1.1),
+                   (3.3, -1.2)]:
+        o = stroke(dx, dh)
+        task.advance(o, task.error(o))
+        verdicts.append(task.converged(task.error(o)))
+    history = task.get_state()["history"]
+    assert [math.isnan(v) for v in history] == [False, True, False, True, False, False]
+    assert verdicts[-1] is True

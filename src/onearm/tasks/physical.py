@@ -156,7 +156,8 @@ class Crawl(_PhysicalTask):
         self.required = None if required_dx_cm is None else float(required_dx_cm)
         self.tol, self.htol = float(tolerance_cm), float(heading_tolerance_deg)
         self.patience = patience
-        self.history: list[float] = []  # measured dx of each generation's stroke ("max")
+        self.history: list[float] = []  # measured dx of each generation's stroke ("max";
+        # NaN where its heading is beyond the tolerance)
 
     def error(self, outcome: Outcome) -> np.ndarray:
         req = self.required
@@ -167,14 +168,16 @@ class Crawl(_PhysicalTask):
         return bool(abs(error[0]) <= self.tol and abs(error[1]) <= self.htol)
 
     def advance(self, outcome: Outcome, error: np.ndarray) -> None:
-        if self.required is None:
-            self.history.append(float(outcome.dx_cm))
+        if self.required is None:  # only strokes within the heading count as a best
+            dh = float(outcome.dheading_deg)
+            self.history.append(float(outcome.dx_cm) if abs(dh) <= self.htol else math.nan)
         else:
             super().advance(outcome, error)
 
     def converged(self, error: np.ndarray) -> bool:
         """``--distance max``: the heading in tolerance and no improvement of the best
-        stroke by more than the tolerance over the last ``patience`` generations."""
+        stroke within the heading tolerance by more than the tolerance over the last
+        ``patience`` generations (a longer stroke that turns too far is no best)."""
         if self.required is not None:
             return super().converged(error)
         h, p = np.asarray(self.history), self.patience
