@@ -33,7 +33,7 @@ from onearm.config import (
     load_toml,
 )
 from onearm.errors import BadInput, HardwareError, OnearmError
-from onearm.learner.loop import EXTENDABLE, train
+from onearm.learner.loop import EXTENDABLE, train, unrecorded_build
 from onearm.records import CONFIG, RESULT, mark_stopped
 from onearm.reports.run_report import report
 from onearm.stopping import Terminated, sigterm_raises
@@ -152,20 +152,25 @@ def _cmd_train(args) -> int:
     if args.resume:
         flags = given_settings(args, SETTINGS)
         extend = {n: v for n, v in flags.items() if n in EXTENDABLE}
-        if args.config or args.out or set(flags) - set(EXTENDABLE):
+        robot_config = flags.get("robot_config")
+        if args.config or args.out or set(flags) - set(EXTENDABLE) - {"robot_config"}:
             raise BadInput("--resume continues a run with its saved config: give no other "
-                           "settings with it than --max-generations or --tolerance")
+                           "settings with it than --max-generations or --tolerance (or, "
+                           "for a sim run, --robot-config naming the robot it was made on)")
         run_dir, config, resume, made, runs_made = Path(args.resume), None, True, False, False
         if (run_dir / CONFIG).is_file() and not (run_dir / RESULT).exists() \
                 or extend:
             saved = load_json_config(run_dir / CONFIG)
             if saved.robot == "pi" and not saved.emulate:
                 print(f"onearm: note: {PI_RESUME}", file=sys.stderr)
+            warning = None if robot_config else unrecorded_build(run_dir)
+            if warning:
+                print(f"onearm: {warning}", file=sys.stderr)
     else:
         if args.out is not None and not args.out.strip():
             raise BadInput("--out '' is empty: give a directory, e.g. --out runs/mine, or "
                            "leave --out out for a new runs/<name>")
-        config = _config_from_args(args)
+        config, robot_config = _config_from_args(args), None
         warning = hidden_warning(config)
         if warning:
             print(f"onearm: {warning}", file=sys.stderr)
@@ -180,7 +185,7 @@ def _cmd_train(args) -> int:
     try:
         try:
             result = train(config, run_dir, resume=resume, progress=_train_progress(line),
-                           extend=extend)
+                           extend=extend, robot_config=robot_config)
         except BaseException:
             if not resume and made and run_dir.is_dir() and not any(run_dir.iterdir()):
                 run_dir.rmdir()  # the folder this command made, left empty by a refusal

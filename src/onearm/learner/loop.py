@@ -48,10 +48,11 @@ from onearm.learner.strategies.saturation import Saturation, saturated
 from onearm.learner.strategies.trust_region import TrustRegionStrategy
 from onearm.records import RunLog, atomic_write, columns_of, snapshot_every
 from onearm.robots.base import Outcome, Robot
+from onearm.robots.sim.params import check_recorded, robot_meta, unrecorded_warning
 from onearm.tasks.base import Task
 
 __all__ = ["EXTENDABLE", "INIT_NETWORK", "Result", "Unreachable", "build", "columns_for",
-           "generation", "replays", "strategies_for", "train"]
+           "generation", "replays", "strategies_for", "train", "unrecorded_build"]
 
 logger = logging.getLogger(__name__)
 
@@ -128,7 +129,7 @@ def columns_for(task: Task) -> list[str]:
 
 def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False,
           progress: Progress | None = None, parts: Parts | None = None,
-          extend: dict[str, Any] | None = None) -> Result:
+          extend: dict[str, Any] | None = None, robot_config: str | None = None) -> Result:
     """Run (or resume) the generation loop, writing every generation to ``run_dir``.
 
     ``parts`` injects an (angle map, robot, task) triple; by default they are built from
@@ -136,10 +137,17 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
     however the loop ends. ``extend`` (with ``resume``) changes the saved run's
     ``max_generations`` and/or ``tolerance``: the run, ended or not, goes on exactly as
     if it had been started with them (see :func:`_kept`).
+
+    A sim run's config.json records the robot it was made on (its build and the values
+    its robot config set: :func:`onearm.robots.sim.params.robot_record`); a resume on
+    another robot is refused before anything is written. ``robot_config`` (with
+    ``resume``, a sim run) names the robot config the run was made on, for a run that
+    does not record it (made before records did) or whose file moved: it must give the
+    recorded robot, and config.json then saves it.
     """
     run_dir = Path(run_dir)
     if resume:
-        return _resume(run_dir, progress, parts, extend)
+        return _resume(run_dir, progress, parts, extend, robot_config)
     config.validate()
     init, init_text, init_source = None, None, config.init_network
     if config.init_network:
@@ -149,7 +157,8 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
     with _built(config, parts) as (amap, robot, task):
         if init is not None:
             _check_sizes(init, config, robot, init_source)
-        log = RunLog.create(run_dir, config, columns_for(task))
+        log = RunLog.create(run_dir, config, columns_for(task),
+                            robot_meta(config.robot, config.robot_config, config.variant))
         if init is not None:
             atomic_write(log.folder / INIT_NETWORK, init_text)
         with log:
@@ -161,14 +170,18 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
 
 
 def _resume(run_dir: Path, progress: Progress | None, parts: Parts | None,
-            extend: dict[str, Any] | None) -> Result:
-    log, info = RunLog.resume(run_dir, load_json_config, reopen=bool(extend))
+            extend: dict[str, Any] | None, robot_config: str | None = None) -> Result:
+    log, info = RunLog.resume(run_dir, lambda path: _same_robot(path, robot_config),
+                              reopen=bool(extend))
     if log is None:  # already ended
         r = info.result
         return Result(r["status"], r["generations"], r["trials"], r["error"],
                       r["angles_deg"], run_dir, reason=r.get("reason", ""),
                       best=r.get("best_stroke"))
     with log:
+        if robot_config is not None:  # checked: the run's robot, now saved by this name
+            c = info.config
+            log.save_config(c, robot_meta(c.robot, c.robot_config, c.variant))
         config = _extended(info.config, extend) if extend else info.config
         last = info.last
         logger.info("resuming %s after generation %d of at most %d", run_dir, info.completed,
@@ -206,6 +219,35 @@ def _built(config: RunConfig, parts: Parts | None) -> Iterator[Parts]:
         yield amap, robot, task
     finally:
         robot.close()
+
+
+def _same_robot(path: Path, robot_config: str | None) -> RunConfig:
+    """The run's config (read from config.json at ``path``), its robot config replaced by
+    ``robot_config`` if given; BadInput if the run is a sim run made on another robot than
+    that robot config gives now (nothing has been written)."""
+    config = load_json_config(path)
+    if robot_config is not None:
+        if config.robot != "sim":
+            raise BadInput(f"--robot-config on --resume names the robot config of a sim run; "
+                           f"{str(path.parent)!r} is a {config.robot} run, which resumes with "
+                           "its saved one: give no --robot-config")
+        config = dataclasses.replace(config, robot_config=robot_config).validate()
+    if config.robot == "sim":
+        check_recorded(json.loads(path.read_text(encoding="utf-8")), config.robot_config,
+                       config.variant, f"--resume {path.parent}", robot_config is not None)
+    return config
+
+
+def unrecorded_build(run_dir: str | Path) -> str | None:
+    """The warning for resuming the sim run in ``run_dir`` whose config.json does not
+    record the build it was made on, when that may be another than it resolves to now
+    (:func:`onearm.robots.sim.params.unrecorded_warning`); None otherwise."""
+    path = Path(run_dir) / "config.json"
+    config = load_json_config(path)
+    if config.robot != "sim":
+        return None
+    return unrecorded_warning(json.loads(path.read_text(encoding="utf-8")),
+                              config.robot_config, f"--resume {run_dir}")
 
 
 #: Settings ``--resume`` may change: they decide only when the run ends.

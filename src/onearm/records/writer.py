@@ -92,8 +92,11 @@ class RunLog:
 
     # -- opening ----------------------------------------------------------------------
     @classmethod
-    def create(cls, folder: str | Path, config: Settings, columns: list[str]) -> "RunLog":
-        """Start a new run in ``folder``, which must not exist or be empty."""
+    def create(cls, folder: str | Path, config: Settings, columns: list[str],
+               more: dict[str, Any] | None = None) -> "RunLog":
+        """Start a new run in ``folder``, which must not exist or be empty; config.json
+        holds ``more``'s keys after the version, the columns and the config (a sim run:
+        the robot it runs on)."""
         folder = Path(folder)
         if folder.exists():
             if not folder.is_dir():
@@ -119,8 +122,8 @@ class RunLog:
             # config.json last: a directory that has it has the rest (a kill before it
             # leaves a directory without a run, which --out reports as not empty)
             atomic_write(folder / CONFIG, json.dumps(
-                {"onearm_version": __version__, "columns": columns, "config": config.to_dict()},
-                indent=2) + "\n")
+                {"onearm_version": __version__, "columns": columns, "config": config.to_dict(),
+                 **(more or {})}, indent=2) + "\n")
         except OSError as exc:
             if log is not None:  # we hold the lock: the files in the folder are ours
                 for name in (CSV, NETS, LOCK):
@@ -198,11 +201,17 @@ class RunLog:
         _repair(self.folder, self.columns, records)
         self._csv = open(self.folder / CSV, "a", encoding="utf-8", newline="")
         self._nets = open(self.folder / NETS, "a", encoding="utf-8")
-        meta = json.loads((self.folder / CONFIG).read_text())
-        meta["config"] = config.to_dict()
-        atomic_write(self.folder / CONFIG, json.dumps(meta, indent=2) + "\n")
+        self.save_config(config)
         last = records[-1] if records else None
         return Resumed(config, len(records), last and last["after"], None, last, records)
+
+    def save_config(self, config: Settings, more: dict[str, Any] | None = None) -> None:
+        """Rewrite config.json with ``config``, and ``more``'s keys set (a new key at the
+        end); every other key, and the order of the keys, stays."""
+        meta = json.loads((self.folder / CONFIG).read_text())
+        meta["config"] = config.to_dict()
+        meta.update(more or {})
+        atomic_write(self.folder / CONFIG, json.dumps(meta, indent=2) + "\n")
 
     # -- writing ----------------------------------------------------------------------
     def append(self, row: dict[str, Any], record: dict[str, Any], full: bool = True,

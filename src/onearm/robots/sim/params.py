@@ -28,6 +28,7 @@ input (one line naming the value and the fix). Sources: docs/simulator.md.
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -356,3 +357,113 @@ def load_robot_config(path: str | Path | None, variant: int = 0) -> SimParams:
         return make_params(variant)
     fixed, dists = read_robot_config(path)
     return make_params(variant, fixed, dists, str(path))
+
+
+#: The key of a sim run's config.json (and a ``sysid --record`` folder's, a sim reach's)
+#: that records the robot it ran on (:func:`robot_record`).
+RECORD_KEY = "sim_robot"
+
+#: When the default build changed: before, ``[geometry] arm_yaw_deg`` was 0 (the build that
+#: now ships as ``--robot-config straight``); runs made then record no build.
+DEFAULT_BUILD_CHANGED = "2026-12-17"
+
+
+def robot_record(path: str | Path | None, variant: int = 0) -> dict[str, Any]:
+    """What a sim run records of its robot: the build's ``geometry`` (all of it, resolved:
+    the robot config's values, else the nominal ones), the ``params`` the robot config sets
+    (resolved, validated values) and, for a variant run (``variant`` >= 1), the
+    ``distributions`` it sets. The nominal parameter values are the simulator's own, like
+    its model, and come with onearm's version; the build and the measured values are what
+    a robot config chooses, and what changes under a run when the file is edited."""
+    fixed, dists = read_robot_config(path) if path is not None else ({}, {})
+    values = make_params(variant, fixed, dists, str(path)).values
+    rec: dict[str, Any] = {
+        "geometry": {k: values[k] for k in GEOMETRY},
+        "params": {k: list(fixed[k]) if isinstance(fixed[k], tuple) else fixed[k]
+                   for k in PARAMS if k in fixed}}
+    if variant and dists:
+        rec["distributions"] = {k: dists[k] for k in PARAMS if k in dists}
+    return rec
+
+
+def record_differences(recorded: Any, current: dict[str, Any]) -> list[str]:
+    """Each value where a run's recorded robot (:func:`robot_record`) differs from
+    ``current``, as ``name recorded R, now C`` (``[geometry]`` first); empty if they
+    agree. A record that is not a table of the three tables differs as a whole."""
+    if not isinstance(recorded, dict) or not all(
+            isinstance(recorded.get(t, {}), dict) for t in ("geometry", "params",
+                                                            "distributions")):
+        return [f"{RECORD_KEY} {json_text(recorded)} (not a robot record)"]
+    out = []
+    for table in ("geometry", "params", "distributions"):
+        was, now = recorded.get(table, {}), current.get(table, {})
+        for name in [*now, *(k for k in was if k not in now)]:
+            a, b = was.get(name), now.get(name)
+            if json_text(a) != json_text(b):
+                shown = name if table != "distributions" else f"distribution of {name}"
+                out.append(f"{shown} recorded {_shown(a)}, now {_shown(b)}")
+    return out
+
+
+def json_text(v: Any) -> str:
+    """``v`` as config.json holds it (tuples as lists), for comparing and showing."""
+    return json.dumps(v, sort_keys=True)
+
+
+def _shown(v: Any) -> str:
+    if v is None:
+        return "unset"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return json_text(v)
+
+
+def yaw_unrecorded(path: str | Path | None) -> bool:
+    """Whether a sim run with robot config ``path`` and no record of its build may have
+    been made on another build than it resolves to now: its robot config sets no
+    ``[geometry] arm_yaw_deg``, whose default changed on :data:`DEFAULT_BUILD_CHANGED`."""
+    fixed, _ = read_robot_config(path) if path is not None else ({}, {})
+    return "arm_yaw_deg" not in fixed
+
+
+def robot_meta(robot: str, path: str | Path | None, variant: int = 0) -> dict[str, Any]:
+    """The keys a record's config.json adds for the robot it is made on: for ``robot``
+    ``sim``, :data:`RECORD_KEY` (:func:`robot_record`); none for another robot."""
+    return {RECORD_KEY: robot_record(path, variant)} if robot == "sim" else {}
+
+
+def check_recorded(meta: dict[str, Any], path: str | Path | None, variant: int, what: str,
+                   given: bool = False) -> None:
+    """BadInput unless the robot recorded in ``meta`` (a config.json's content) is the one
+    robot config ``path`` (``given`` on the command line, else the saved one) resolves to
+    now; a record without it passes (:func:`yaw_unrecorded` tells whether to warn).
+    ``what`` names the record and how it goes on, e.g. ``--resume runs/a``."""
+    if RECORD_KEY not in meta:
+        return
+    diffs = record_differences(meta[RECORD_KEY], robot_record(path, variant))
+    if not diffs:
+        return
+    more = f" (and {len(diffs) - 1} more)" if len(diffs) > 1 else ""
+    if given:
+        source, fix = f"--robot-config {path}", "give the robot config it was made on"
+    elif path is not None and robot_config_path(path).parent != BUILDS:
+        source = f"its robot config {str(path)!r}"
+        fix = f"restore {path} as it was when the run started"
+    else:
+        source = "the default build" if path is None else f"the shipped build {path!r}"
+        fix = "give --robot-config FILE.toml with the recorded values"
+    raise BadInput(f"{what}: made on another robot than {source} gives now: {diffs[0]}{more} "
+                   f"(config.json's {RECORD_KEY}): {fix}, or start a new run")
+
+
+def unrecorded_warning(meta: dict[str, Any], path: str | Path | None, what: str) -> str | None:
+    """The warning for a sim record whose config.json (``meta``) does not record its
+    robot, made with robot config ``path``, if it may have been made on another build
+    than the one it resolves to now; else None. ``what``: the record and its command."""
+    if RECORD_KEY in meta or not yaw_unrecorded(path):
+        return None
+    return (f"warning: {what}: its config.json does not record the build it was made on, "
+            f"and the default build became the yawed one (arm_yaw_deg -15, was 0) on "
+            f"{DEFAULT_BUILD_CHANGED}: if it was made on the old default, "
+            + ("resume it with --robot-config straight" if path is None else
+               f"add arm_yaw_deg = 0.0 to {path}'s [geometry] table before resuming it"))
