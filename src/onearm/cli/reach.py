@@ -11,6 +11,7 @@ from onearm.config import RunConfig
 from onearm.errors import BadInput
 from onearm.factory import make_robot
 from onearm.reach import learned_stroke, reach
+from onearm.robots.sim.params import robot_meta
 
 
 # -- CLI ----------------------------------------------------------------------------------
@@ -57,7 +58,8 @@ def _cmd(args: argparse.Namespace) -> int:
                       f"is used (go on training it with onearm train --resume {d} "
                       "--max-generations N)", file=sys.stderr)
         settings = {"robot": args.robot, "seed": args.seed, "crawl_run": args.crawl,
-                    "turn_run": args.turn}
+                    "turn_run": args.turn,
+                    **robot_meta(args.robot, args.robot_config)}
         r = reach(robot, tuple(args.goal), args.tolerance, crawl, turn, Path(args.out),
                   args.max_strokes, settings)
     finally:

@@ -126,6 +126,7 @@ def _record(args: argparse.Namespace) -> int:
     from onearm.config import RunConfig
     from onearm.factory import make_robot
     from onearm.robots.sim import sysid
+    from onearm.robots.sim.params import check_recorded
 
     folder = Path(args.record)
     if not args.record.strip():
@@ -145,6 +146,9 @@ def _record(args: argparse.Namespace) -> int:
             raise BadInput(f"{folder} holds an unfinished recording, continued with its saved "
                            f"settings: give no {given[0]} with it (or record in a new folder)")
         settings = saved["config"]
+        if settings.get("robot") == "sim":
+            check_recorded(saved, settings.get("robot_config"), settings.get("variant", 0),
+                           f"--record {folder}", new="record in a new folder")
     else:
         strokes = sysid.RECORD_STROKES if args.strokes is None else args.strokes
         if not 4 <= strokes <= 1000:

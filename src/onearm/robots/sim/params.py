@@ -433,11 +433,12 @@ def robot_meta(robot: str, path: str | Path | None, variant: int = 0) -> dict[st
 
 
 def check_recorded(meta: dict[str, Any], path: str | Path | None, variant: int, what: str,
-                   given: bool = False) -> None:
+                   given: bool = False, new: str = "start a new run") -> None:
     """BadInput unless the robot recorded in ``meta`` (a config.json's content) is the one
     robot config ``path`` (``given`` on the command line, else the saved one) resolves to
     now; a record without it passes (:func:`yaw_unrecorded` tells whether to warn).
-    ``what`` names the record and how it goes on, e.g. ``--resume runs/a``."""
+    ``what`` names the record and how it goes on, e.g. ``--resume runs/a``; ``new`` is
+    the other fix, starting afresh."""
     if RECORD_KEY not in meta:
         return
     diffs = record_differences(meta[RECORD_KEY], robot_record(path, variant))
@@ -448,12 +449,12 @@ def check_recorded(meta: dict[str, Any], path: str | Path | None, variant: int, 
         source, fix = f"--robot-config {path}", "give the robot config it was made on"
     elif path is not None and robot_config_path(path).parent != BUILDS:
         source = f"its robot config {str(path)!r}"
-        fix = f"restore {path} as it was when the run started"
+        fix = f"restore {path} as it was"
     else:
         source = "the default build" if path is None else f"the shipped build {path!r}"
         fix = "give --robot-config FILE.toml with the recorded values"
     raise BadInput(f"{what}: made on another robot than {source} gives now: {diffs[0]}{more} "
-                   f"(config.json's {RECORD_KEY}): {fix}, or start a new run")
+                   f"(config.json's {RECORD_KEY}): {fix}, or {new}")
 
 
 def unrecorded_warning(meta: dict[str, Any], path: str | Path | None, what: str) -> str | None:

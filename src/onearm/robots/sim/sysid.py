@@ -34,7 +34,7 @@ import numpy as np
 from onearm.errors import BadInput, require
 from onearm.records import CONFIG, CSV, LOCK, NETS, STOP, atomic_write, append_csv_row, fmt, \
     parse_csv, read_rows, take_lock
-from onearm.robots.sim.params import PARAMS, SimParams, make_params
+from onearm.robots.sim.params import PARAMS, SimParams, make_params, robot_meta
 
 #: Parameters fitted by default: the four the motion is most sensitive to and that a
 #: builder cannot weigh or read off a datasheet.
@@ -480,7 +480,8 @@ def start_recording(folder: str | Path, settings: dict[str, Any], strokes: int,
                     region=WORKING_REGION) -> Path:
     """Make the recording folder ``folder`` (new, or an empty folder): config.json with
     the robot's ``settings`` (JSON-able: robot, emulate, robot_config, variant, seed), the
-    working region and the :func:`design` of ``strokes`` commands."""
+    working region, the :func:`design` of ``strokes`` commands and, on the sim robot, the
+    robot (:func:`~onearm.robots.sim.params.robot_meta`)."""
     folder = Path(folder)
     if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
         raise BadInput(f"--record {str(folder)!r} exists and is not an unfinished recording: "
@@ -489,7 +490,9 @@ def start_recording(folder: str | Path, settings: dict[str, Any], strokes: int,
     info = {"kind": RECORD_KIND, "config": dict(settings), "strokes": int(strokes),
             "region_deg": [list(region[0]), list(region[1])],
             "design": "Halton (bases 2, 3) over the region, from its second point",
-            "commands_deg": [list(c) for c in design(strokes, region)]}
+            "commands_deg": [list(c) for c in design(strokes, region)],
+            **robot_meta(settings.get("robot", "sim"), settings.get("robot_config"),
+                         settings.get("variant", 0))}
     atomic_write(folder / CONFIG, json.dumps(info, indent=1) + "\n")
     return folder
 
