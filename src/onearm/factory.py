@@ -3,6 +3,8 @@ dependencies are imported here, only for the robot that needs them."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from onearm.config import RunConfig
@@ -54,6 +56,33 @@ def make_robot(config: RunConfig) -> Robot:
                            "wiring; start from examples/pi.toml), or --emulate")
         return PiRobot.from_config(config.robot_config)
     raise BadInput(f"robot {config.robot!r} is unknown: use kinematic, sim or pi")
+
+
+def robot_meta(config: RunConfig) -> dict[str, Any]:
+    """The keys a run's config.json adds for the robot ``config`` makes: a sim run's
+    record of it (:func:`onearm.robots.sim.params.robot_meta`), none for the others."""
+    from onearm.robots.sim.params import robot_meta as meta_of
+
+    return meta_of(config.robot, config.robot_config, config.variant)
+
+
+def check_robot(meta: dict[str, Any], config: RunConfig, what: str, given: bool) -> None:
+    """BadInput if a sim run's config.json (``meta``) records another robot than
+    ``config`` makes now (:func:`onearm.robots.sim.params.check_recorded`)."""
+    if config.robot == "sim":
+        from onearm.robots.sim.params import check_recorded
+
+        check_recorded(meta, config.robot_config, config.variant, what, given)
+
+
+def unrecorded_build(meta: dict[str, Any], config: RunConfig, what: str) -> str | None:
+    """The warning for a sim run whose config.json (``meta``) does not record its build,
+    which may differ from the one ``config`` makes now; None otherwise."""
+    if config.robot != "sim":
+        return None
+    from onearm.robots.sim.params import unrecorded_warning
+
+    return unrecorded_warning(meta, config.robot_config, what)
 
 
 def make_angle_map(config: RunConfig, robot: Robot) -> AngleMap:

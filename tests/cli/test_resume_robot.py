@@ -195,6 +195,15 @@ def test_an_unfinished_recording_goes_on_only_on_its_robot(tmp_path, capsys):
     assert len(lines) == 5 and lines[:3] == text.splitlines(True)[:3]
 
 
+def test_a_sim_reach_records_its_robot(tmp_path, capsys):
+    c = tmp_path / "c"
+    assert run(capsys, *SIM, "--max-generations", "1", "--out", str(c))[0] == 3
+    run(capsys, "reach", "--goal", "8", "0", "--crawl", str(c), "--max-strokes", "1",
+        "--robot-config", "straight", "--out", str(tmp_path / "g"))
+    m = meta(tmp_path / "g")
+    assert list(m)[-1] == "sim_robot" and m["sim_robot"]["geometry"]["arm_yaw_deg"] == 0.0
+
+
 def test_docs_say_what_config_json_records_of_the_robot():
     text = (ROOT / "README.md").read_text()
     assert "sim_robot" in text and "--robot-config straight" in text

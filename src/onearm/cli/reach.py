@@ -9,9 +9,8 @@ from pathlib import Path
 
 from onearm.config import RunConfig
 from onearm.errors import BadInput
-from onearm.factory import make_robot
+from onearm.factory import make_robot, robot_meta
 from onearm.reach import learned_stroke, reach
-from onearm.robots.sim.params import robot_meta
 
 
 # -- CLI ----------------------------------------------------------------------------------
@@ -47,8 +46,9 @@ def _cmd(args: argparse.Namespace) -> int:
         raise BadInput(f"tolerance {args.tolerance!r} is invalid: give a number of cm > 0")
     if args.max_strokes < 1:
         raise BadInput(f"max-strokes {args.max_strokes} is invalid: give a whole number >= 1")
-    robot = make_robot(RunConfig(robot=args.robot, seed=args.seed, emulate=args.emulate,
-                                 robot_config=args.robot_config, task="crawl"))
+    config = RunConfig(robot=args.robot, seed=args.seed, emulate=args.emulate,
+                       robot_config=args.robot_config, task="crawl")
+    robot = make_robot(config)
     try:
         crawl = learned_stroke(args.crawl, "crawl", robot)
         turn = learned_stroke(args.turn, "turn", robot) if args.turn else None
@@ -59,7 +59,7 @@ def _cmd(args: argparse.Namespace) -> int:
                       "--max-generations N)", file=sys.stderr)
         settings = {"robot": args.robot, "seed": args.seed, "crawl_run": args.crawl,
                     "turn_run": args.turn,
-                    **robot_meta(args.robot, args.robot_config)}
+                    **robot_meta(config)}
         r = reach(robot, tuple(args.goal), args.tolerance, crawl, turn, Path(args.out),
                   args.max_strokes, settings)
     finally:

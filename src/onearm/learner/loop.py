@@ -32,7 +32,7 @@ from onearm import __version__
 from onearm.angles import AngleMap
 from onearm.config import RunConfig, load_json_config
 from onearm.errors import BadInput
-from onearm.factory import build
+from onearm.factory import build, check_robot, robot_meta, unrecorded_build as _unrecorded
 from onearm.learner.network import Network, load_network
 from onearm.learner.optim import make_optimizer
 from onearm.learner.state import LearnerState
@@ -48,7 +48,6 @@ from onearm.learner.strategies.saturation import Saturation, saturated
 from onearm.learner.strategies.trust_region import TrustRegionStrategy
 from onearm.records import RunLog, atomic_write, columns_of, snapshot_every
 from onearm.robots.base import Outcome, Robot
-from onearm.robots.sim.params import check_recorded, robot_meta, unrecorded_warning
 from onearm.tasks.base import Task
 
 __all__ = ["EXTENDABLE", "INIT_NETWORK", "Result", "Unreachable", "build", "columns_for",
@@ -158,7 +157,7 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
         if init is not None:
             _check_sizes(init, config, robot, init_source)
         log = RunLog.create(run_dir, config, columns_for(task),
-                            robot_meta(config.robot, config.robot_config, config.variant))
+                            robot_meta(config))
         if init is not None:
             atomic_write(log.folder / INIT_NETWORK, init_text)
         with log:
@@ -180,8 +179,7 @@ def _resume(run_dir: Path, progress: Progress | None, parts: Parts | None,
                       best=r.get("best_stroke"))
     with log:
         if robot_config is not None:  # checked: the run's robot, now saved by this name
-            c = info.config
-            log.save_config(c, robot_meta(c.robot, c.robot_config, c.variant))
+            log.save_config(info.config, robot_meta(info.config))
         config = _extended(info.config, extend) if extend else info.config
         last = info.last
         logger.info("resuming %s after generation %d of at most %d", run_dir, info.completed,
@@ -232,22 +230,18 @@ def _same_robot(path: Path, robot_config: str | None) -> RunConfig:
                            f"{str(path.parent)!r} is a {config.robot} run, which resumes with "
                            "its saved one: give no --robot-config")
         config = dataclasses.replace(config, robot_config=robot_config).validate()
-    if config.robot == "sim":
-        check_recorded(json.loads(path.read_text(encoding="utf-8")), config.robot_config,
-                       config.variant, f"--resume {path.parent}", robot_config is not None)
+    check_robot(json.loads(path.read_text(encoding="utf-8")), config,
+                f"--resume {path.parent}", robot_config is not None)
     return config
 
 
 def unrecorded_build(run_dir: str | Path) -> str | None:
     """The warning for resuming the sim run in ``run_dir`` whose config.json does not
     record the build it was made on, when that may be another than it resolves to now
-    (:func:`onearm.robots.sim.params.unrecorded_warning`); None otherwise."""
+    (:func:`onearm.factory.unrecorded_build`); None otherwise."""
     path = Path(run_dir) / "config.json"
-    config = load_json_config(path)
-    if config.robot != "sim":
-        return None
-    return unrecorded_warning(json.loads(path.read_text(encoding="utf-8")),
-                              config.robot_config, f"--resume {run_dir}")
+    return _unrecorded(json.loads(path.read_text(encoding="utf-8")), load_json_config(path),
+                       f"--resume {run_dir}")
 
 
 #: Settings ``--resume`` may change: they decide only when the run ends.
