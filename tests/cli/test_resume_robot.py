@@ -132,6 +132,18 @@ def test_a_changed_default_build_under_a_recorded_run_is_refused(tmp_path, capsy
     assert meta(d)["config"]["robot_config"] == "straight" and len(rows(d)) == 2
 
 
+def test_a_damaged_record_is_refused(tmp_path, capsys):
+    d = tmp_path / "a"
+    assert run(capsys, *SIM, "--max-generations", "1", "--out", str(d))[0] == 3
+    m = meta(d)
+    m["sim_robot"] = {"geometry": [0]}
+    (d / "config.json").write_text(json.dumps(m, indent=2) + "\n")
+    before = folder_bytes(d)
+    code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "2")
+    assert code == 2 and one_line(err) and "is not a record of a robot" in err, err
+    assert folder_bytes(d) == before
+
+
 def test_an_old_run_without_the_record_warns_and_resumes(tmp_path, capsys):
     d = tmp_path / "a"
     assert run(capsys, *SIM, "--max-generations", "1", "--out", str(d))[0] == 3

@@ -386,20 +386,16 @@ def robot_record(path: str | Path | None, variant: int = 0) -> dict[str, Any]:
     return rec
 
 
-def record_differences(recorded: Any, current: dict[str, Any]) -> list[str]:
+def record_differences(recorded: dict[str, Any], current: dict[str, Any]) -> list[str]:
     """Each value where a run's recorded robot (:func:`robot_record`) differs from
     ``current``, as ``name recorded R, now C`` (``[geometry]`` first); empty if they
-    agree. A record that is not a table of the three tables differs as a whole."""
-    if not isinstance(recorded, dict) or not all(
-            isinstance(recorded.get(t, {}), dict) for t in ("geometry", "params",
-                                                            "distributions")):
-        return [f"{RECORD_KEY} {json_text(recorded)} (not a robot record)"]
+    agree."""
     out = []
     for table in ("geometry", "params", "distributions"):
         was, now = recorded.get(table, {}), current.get(table, {})
         for name in [*now, *(k for k in was if k not in now)]:
             a, b = was.get(name), now.get(name)
-            if json_text(a) != json_text(b):
+            if json.loads(json_text(a)) != json.loads(json_text(b)):  # 1 == 1.0, [] == ()
                 shown = name if table != "distributions" else f"distribution of {name}"
                 out.append(f"{shown} recorded {_shown(a)}, now {_shown(b)}")
     return out
@@ -413,7 +409,7 @@ def json_text(v: Any) -> str:
 def _shown(v: Any) -> str:
     if v is None:
         return "unset"
-    if isinstance(v, float):
+    if isinstance(v, float) and float(f"{v:g}") == v:
         return f"{v:g}"
     return json_text(v)
 
@@ -441,7 +437,12 @@ def check_recorded(meta: dict[str, Any], path: str | Path | None, variant: int, 
     the other fix, starting afresh."""
     if RECORD_KEY not in meta:
         return
-    diffs = record_differences(meta[RECORD_KEY], robot_record(path, variant))
+    rec = meta[RECORD_KEY]
+    if not isinstance(rec, dict) or not all(isinstance(rec.get(t, {}), dict) for t in
+                                            ("geometry", "params", "distributions")):
+        raise BadInput(f"{what}: config.json's {RECORD_KEY} {json_text(rec)[:60]} is not a "
+                       f"record of a robot: the records were edited; {new}")
+    diffs = record_differences(rec, robot_record(path, variant))
     if not diffs:
         return
     more = f" (and {len(diffs) - 1} more)" if len(diffs) > 1 else ""
