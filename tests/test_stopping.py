@@ -50,9 +50,11 @@ def _pending_at(call: int, monkeypatch):
     return calls
 
 
-@pytest.mark.parametrize("call", [1, 2])
-def test_a_ctrl_c_while_the_handlers_are_swapped_in_stops_before_the_block(call,
-                                                                            monkeypatch):
+@pytest.mark.parametrize("call, body_ran", [(1, False), (2, False), (3, True), (4, True)])
+def test_a_ctrl_c_while_the_handlers_are_swapped_leaves_none_stale(call, body_ran,
+                                                                   monkeypatch):
+    """Calls 1-2 swap the noting handlers in (the Ctrl-C stops the run before the block),
+    3-4 put the originals back (it stops the run after the block)."""
     before = _handlers()
     _pending_at(call, monkeypatch)
     ran = []
@@ -60,20 +62,7 @@ def test_a_ctrl_c_while_the_handlers_are_swapped_in_stops_before_the_block(call,
         with signals_deferred():
             ran.append("body")
     monkeypatch.undo()
-    assert ran == []
+    assert ran == (["body"] if body_ran else [])
     assert _handlers() == before  # no noting handler left behind
-
-
-@pytest.mark.parametrize("call", [3, 4])
-def test_a_ctrl_c_while_the_handlers_are_restored_leaves_none_stale(call, monkeypatch):
-    before = _handlers()
-    _pending_at(call, monkeypatch)
-    ran = []
-    with pytest.raises(KeyboardInterrupt):
-        with signals_deferred():
-            ran.append("body")
-    monkeypatch.undo()
-    assert ran == ["body"]
-    assert _handlers() == before
     with pytest.raises(KeyboardInterrupt):  # and the next Ctrl-C still stops
         os.kill(os.getpid(), signal.SIGINT)
