@@ -8,8 +8,9 @@ from clitools import ROOT, one_line, rows, run
 
 pytest.importorskip("mujoco")
 
-SIM = ["train", "--robot", "sim", "--task", "crawl", "--explore", "0", "--seed", "2",
-       "--quiet"]
+# the learner before the root search, so that a run goes on past its first generations
+SIM = ["train", "--robot", "sim", "--task", "crawl", "--no-root-search", "--explore", "0",
+       "--seed", "2", "--quiet"]
 
 
 def folder_bytes(d):
@@ -72,8 +73,9 @@ def test_kinematic_and_pi_runs_record_no_robot(tmp_path, capsys):
     assert run(capsys, "train", "--max-generations", "1", "--quiet", "--out", str(d))[0] == 3
     assert list(meta(d)) == ["onearm_version", "columns", "config"]
     d = tmp_path / "p"
-    assert run(capsys, "train", "--robot", "pi", "--emulate", "--task", "crawl", "--explore",
-               "2", "--max-generations", "1", "--quiet", "--out", str(d))[0] == 3
+    assert run(capsys, "train", "--robot", "pi", "--emulate", "--task", "crawl",
+               "--no-root-search", "--explore", "2", "--max-generations", "1", "--quiet",
+               "--out", str(d))[0] == 3
     assert list(meta(d)) == ["onearm_version", "columns", "config"]
     code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "2",
                        "--robot-config", "straight")

@@ -143,7 +143,7 @@ def test_an_i2c_fault_mid_stroke_is_the_error_reported(tmp_path, fault):
 
 sim = pytest.mark.needs("mujoco", "sim")
 ARGS = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--seed", "0",
-        "--explore", "4", "--max-generations", "3", "--quiet"]
+        "--no-root-search", "--explore", "4", "--max-generations", "3", "--quiet"]
 #: the seeded run makes 14 strokes in its 3 generations (not converged: exit 3),
 #: generation 1 recorded after 9: a fault in the 10th stroke leaves one generation to
 #: resume from and two to make after it

@@ -27,8 +27,10 @@ def recorded(tmp_path_factory):
     d = tmp_path_factory.mktemp("sysid")
     robot = d / "known.toml"
     robot.write_text("[params]\n" + "".join(f"{k} = {v}\n" for k, v in KNOWN.items()))
+    # the exploration learner (--no-root-search): its strokes spread over the box, where
+    # the root search's few strokes lie on one line (docs/robot.md: record with --record)
     assert main(["train", "--task", "crawl", "--robot-config", str(robot), "--seed", "3",
-                 "--quiet", "--out", str(d / "run")]) == 0
+                 "--no-root-search", "--quiet", "--out", str(d / "run")]) == 0
     return d
 
 
