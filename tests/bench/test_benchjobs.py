@@ -262,6 +262,7 @@ def test_a_held_out_run_from_a_dirty_tree_is_refused(monkeypatch, capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.needs("mujoco", "sim")
 def test_a_real_run_resumes_to_the_same_results_and_ray_matches_local(tmp_path, monkeypatch):
     """The diagonal rule and onearm's defaults on two tuning robots (at most 10 strokes
     each): saved, resumed with nothing to do, then the same jobs on a new local Ray
@@ -342,6 +343,7 @@ def test_a_failed_worker_job_keeps_the_finished_and_drops_the_rest(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.needs("mujoco", "sim")
 @pytest.mark.parametrize("start", ["nothing", "user"])
 def test_every_row_runs_from_every_start(start):
     """Each learner's job, 3 strokes on a tuning robot: it runs and scores (the rows of
