@@ -189,6 +189,10 @@ def read_lines(path: Path, cut: bool = False) -> list[dict]:
         return []
     data = path.read_bytes()
     end = data.rfind(b"\n") + 1
+    if end == 0 and data.strip():  # no whole line at all: not a file this tool began
+        raise RefusedResults(f"{path} has no results line of bench/stroke_benchmark.py (a "
+                             "file of another tool, or of its version before 2026-12-17?): "
+                             "give a file it wrote (--json), or a new file name")
     if cut and end < len(data):
         with open(path, "r+b") as f:
             f.truncate(end)

@@ -599,7 +599,7 @@ def main(argv=None) -> int:
         for lb in [lb for lb in LEARNERS if not any(s in lb for s in args.learners)]:
             del LEARNERS[lb]
     argv_used = sys.argv[1:] if argv is None else list(argv)
-    ident = _benchjobs.identity(ROOT, args.prior if "prior" in args.starts else None)
+    ident = _benchjobs.identity(ROOT, args.prior)  # as every job hashes it (common_of)
     path = args.resume or args.json
     if args.plan:
         return _plan(args, ident, path)

@@ -95,6 +95,12 @@ def test_a_file_that_is_not_a_results_file_is_refused_in_one_line(tmp_path):
     with pytest.raises(bj.RefusedResults) as e:
         bj.Results(path, IDENT, [])
     assert "line 1" in str(e.value) and "\n" not in str(e.value)
+    # the benchmark's earlier --json file: one object, no newline; refused, not cut away
+    text = json.dumps({"argv": [], "budget": 100, "results": [{"strokes": 5}]})
+    path.write_text(text)
+    with pytest.raises(bj.RefusedResults) as e:
+        bj.Results(path, IDENT, [])
+    assert "\n" not in str(e.value) and path.read_text() == text
 
 
 def test_results_of_other_code_are_refused_naming_both(tmp_path):

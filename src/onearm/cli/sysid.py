@@ -53,7 +53,7 @@ def add_commands(sub) -> dict:
     g.add_argument("--emulate", action="store_true",
                    help="--robot pi: the Pi's stack on emulated devices")
     g.add_argument("--variant", type=int, default=None,
-                   help="--robot sim: the variant to record on (default the robot config's)")
+                   help="--robot sim: the variant to record on (default 0, the nominal robot)")
     g.add_argument("--strokes", type=int, default=None,
                    help="strokes to record (default 16; BENCHMARKS.md: held-out error "
                    "against the count)")

@@ -325,7 +325,7 @@ def strategies_for(config: RunConfig, task: Task,
     if config.input_mode != "fixed":
         out.append(NewInput(tuple(config.motion_range) if motion else None))
     if root:
-        out.append(RootSearchStrategy(bool(config.init_network)))
+        out.append(RootSearchStrategy(bool(config.init_network), bool(config.confirm_strokes)))
     elif config.explore_strokes and not config.init_network:
         out.append(Exploration(config.explore_strokes))
         if motion:

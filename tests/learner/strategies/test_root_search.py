@@ -172,3 +172,15 @@ def test_a_stroke_within_tolerance_but_not_aimed_is_searched_on_not_confirmed(ma
         gen = Generation(1, run.x, {}, outcome=o, converged=True)
         strategy.judge(run, gen)
         assert gen.converged is keep
+
+
+def test_without_confirmation_the_tolerance_alone_ends_the_search(make_run):
+    # --confirm 0: no repeat will judge the stroke, so one within tolerance ends the run
+    task = Crawl(4.0, 0.5, 5.0)
+    strategy = RootSearchStrategy(from_network=False, confirming=False)
+    run = make_run(task, strategies=[strategy])
+    strategy.start(run, True)
+    near = Outcome(np.zeros(2), dx_cm=4.4, dy_cm=0.0, dheading_deg=-4.7)
+    gen = Generation(1, run.x, {}, outcome=near, converged=True)
+    strategy.judge(run, gen)
+    assert gen.converged is True

@@ -95,12 +95,14 @@ class RootSearch:
     of each servo's range), :meth:`measured` takes its reading(s) and chooses the next;
     ``None`` from :meth:`measured` means no line can make the request.
 
-    On a line ``u(t) = home + t (far - home)``, t in [0, 1], the next t is a regula falsi
-    (Illinois) step on the mean measured ``g = dx - D`` of each stroke once strokes on
-    both sides of the request are known, else a secant through the two nearest ones
-    (``(DEAD, -D)`` standing for an unmade short stroke), clipped to the line. A line is
-    given up when its far end is measured short of the request (it is the most the line
-    gives; on the last line the far end is measured twice), or when a stroke within the
+    On a line ``u(t) = home + t (far - home)``, t in [0, 1], the next t is a false-position
+    (regula falsi) step on the mean measured ``g = dx - D`` of each stroke once strokes on
+    both sides of the request are known, moved a tenth of the bracket off a t already
+    measured, else a secant through the two nearest ones (``(DEAD, -D)`` standing for an
+    unmade short stroke), clipped to the line. A line is given up when its far end is
+    measured short of the request (it is the most the line gives; after the last line,
+    the longest far end measured short is made once more before the search gives up), or
+    when a stroke within the
     distance's tolerance turns more than ``LIMIT_CENTRE`` of the heading tolerance (a
     confirmed stroke's mean heading must be within it: the next line of a smaller
     shoulder share, which turns less per cm); the next line starts at the same t."""
@@ -234,13 +236,17 @@ class RootSearchStrategy(Strategy):
     strokes; the optimizer makes no step. A network given by ``--init-network`` (the
     simulator's prior) makes the first stroke, and the first line runs through it; from
     nothing, the first stroke is the first line's guess for the request. When no line can
-    make the request the run ends ``cannot_reach``."""
+    make the request the run ends ``cannot_reach``. With ``confirming`` (``--confirm N``,
+    N > 0) a stroke within tolerance ends the search only if its reading is aimed (see
+    :meth:`RootSearch.aimed`), since only such a stroke can pass the confirmation; with
+    ``--confirm 0`` the task's tolerance alone ends it."""
 
     key = "root"
     State = RootState
 
-    def __init__(self, from_network: bool):
+    def __init__(self, from_network: bool, confirming: bool = True):
         self.from_network = from_network
+        self.confirming = confirming
         self.search: RootSearch | None = None
         self.readings: list[tuple[float, float]] = []
 
@@ -261,8 +267,8 @@ class RootSearchStrategy(Strategy):
     def judge(self, run: Run, gen: Generation) -> None:
         # confirm only a stroke whose reading could pass the confirmation (its mean within
         # the task's centre): one more search stroke costs less than two repeats
-        if gen.converged and not self.search.aimed(gen.outcome.dx_cm,
-                                                   gen.outcome.dheading_deg):
+        if self.confirming and gen.converged and not self.search.aimed(
+                gen.outcome.dx_cm, gen.outcome.dheading_deg):
             gen.converged = False
 
     def saw(self, run: Run, outcome: Outcome) -> None:
