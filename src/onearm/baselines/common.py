@@ -11,7 +11,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from onearm.tasks.physical import LIMIT_CENTRE, TARGET_CENTRE
+from onearm.tasks.physical import Crawl
 from onearm.robots.base import Outcome, Robot
 
 #: cm of reward lost per degree of measured heading change beyond the tolerance.
@@ -204,7 +204,7 @@ CONFIRM_REPEATS = 2
 #: The mean measured error of the stroke and its repeats must lie within these fractions
 #: of the tolerance, distance and heading: onearm's own rule (its crawl task's ``centre``:
 #: the distance a target, the heading a bound).
-CONFIRM_CENTRE = (TARGET_CENTRE, LIMIT_CENTRE)
+CONFIRM_CENTRE = Crawl.centre
 
 
 @dataclass(frozen=True)
