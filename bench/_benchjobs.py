@@ -12,8 +12,9 @@ changes only documentation changes no result).
 
 **Results file** (JSON lines, UTF-8): one line per finished job, written whole, flushed
 and fsync'd as the job finishes. Kinds: ``run`` (one per invocation: its argv and
-identity), ``result`` (``key``, ``phase``, ``identity``, ``result``) and ``limit`` (a
-robot's best true dx, for the ``limit`` distance). A last line without its newline (the
+identity), ``result`` (``key``, ``phase``, ``identity``, ``result``), ``limit`` (a
+robot's best true dx, for the ``limit`` distance) and ``able`` (whether a robot can make
+a distance at all, :func:`stroke_benchmark.able`). A last line without its newline (the
 process was killed while writing) is not counted, and is cut off before the next append.
 """
 
@@ -141,12 +142,14 @@ class Results:
     """The append-only results file at ``path`` (made if missing), of code ``ident``.
 
     Opening it reads every whole line; a result or run line of other code is refused
-    (:func:`refuse_other`). ``done`` maps job keys to results; ``limits`` robot -> cm."""
+    (:func:`refuse_other`). ``done`` maps job keys to results; ``limits`` robot -> cm;
+    ``able`` (group, robot) -> the ``able`` line."""
 
     def __init__(self, path: Path, ident: dict, argv: list[str]):
         self.path, self.ident = Path(path), ident
         self.done: dict[str, dict] = {}
         self.limits: dict[int, float] = {}
+        self.able: dict[tuple[str, int], dict] = {}
         self.costs: dict[str, float] = {}
         for line in read_lines(self.path, cut=True):
             if "identity" in line:
@@ -161,6 +164,8 @@ class Results:
         elif line.get("kind") == "limit":
             self.limits[int(line["robot"])] = float(line["dx_cm"])
             self.costs[f"limit {line['robot']}"] = float(line.get("cpu_s", 0.0))
+        elif line.get("kind") == "able":
+            self.able[str(line["group"]), int(line["robot"])] = line
 
     def append(self, line: dict) -> None:
         """Write ``line`` whole, flushed and fsync'd."""
@@ -179,6 +184,17 @@ class Results:
     def add_limit(self, robot: int, dx_cm: float, cpu_s: float) -> None:
         self.append({"kind": "limit", "robot": int(robot), "dx_cm": float(dx_cm),
                      "cpu_s": float(cpu_s), "identity": self.ident})
+
+
+    def add_able(self, found: dict) -> None:
+        """Save one :func:`stroke_benchmark.able` finding (group, robot, able, ...)."""
+        self.append({"kind": "able", **found, "identity": self.ident})
+
+
+def able_lines(paths: Iterable[Path]) -> dict[tuple[str, int], dict]:
+    """(group, robot) -> the ``able`` line, from saved results files."""
+    return {(str(ln["group"]), int(ln["robot"])): ln for p in paths for ln in read_lines(p)
+            if ln.get("kind") == "able"}
 
 
 def read_lines(path: Path, cut: bool = False) -> list[dict]:

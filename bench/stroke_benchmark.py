@@ -52,6 +52,14 @@ simulation over the ``PRIOR_BASE`` robots, gives for D (onearm: that network its
 fraction`` of each robot's best true dx within the heading tolerance, from
 ``crawl_learning.grid_best``), each on ``--robots-other``.
 
+**Robots that cannot make the distance.** A robot variant may have no stroke within
+tolerance of D, or none within the confirmation rule's centre (half the tolerance), which
+a converged run's mean must reach. For each robot and distance on which no run of any
+learner converged within tolerance in truth, :func:`able` searches the true dx over the
+servo box (a ``--grid-step`` grid, then bisection along the edges that cross D), once,
+saved in the results file. The bars then give the converged bar twice: on every robot,
+and on the robots where such a stroke was found.
+
 **Fair tuning.** Every tuned learner gets its first ``--candidates`` settings, each run on
 the same tuning robots at the headline distance, per start setting; the one of fewest mean
 strokes is scored on the held-out robots. ``--tuning-only`` reports every candidate on the
@@ -147,6 +155,103 @@ def limits(ids, args) -> dict[int, float]:
     with ProcessPoolExecutor(args.workers) as pool:
         best = grid_best(sorted(ids), args.grid_step, args.heading_tol, pool)
     return {i: float(best[i]["dx_cm"]) for i in ids}
+
+
+#: crossing grid edges bisected per robot, and bisection steps per edge (:func:`able`)
+ABLE_EDGES, ABLE_STEPS = 8, 7
+
+
+def able(a: dict) -> dict:
+    """Whether robot ``a["robot"]`` can make ``a["distance"]`` cm at all, each stroke from
+    the settled home pose: ``able``, a stroke whose true dx is within ``a["tol"]`` of it
+    and whose |true heading| is within ``a["heading_tol"]``; ``able_centre``, one within
+    the confirmation rule's centre (``TARGET_CENTRE`` of the tolerance in dx,
+    ``LIMIT_CENTRE`` of it in heading), which a confirmed stroke's mean must be in.
+    Searched on an ``a["step"]``-degree grid over the servo box, then by bisection along
+    the grid edges whose ends lie on either side of the distance (heading within the
+    tolerance at both ends), the edges nearest the distance first: ``ABLE_EDGES`` edges of
+    ``ABLE_STEPS`` steps. False means no such stroke was found, not proof that none exists.
+    """
+    from crawl_learning import _strokes
+
+    from onearm.robots.sim.robot import SimRobot
+    from onearm.tasks.physical import LIMIT_CENTRE, TARGET_CENTRE
+
+    c0 = time.process_time()
+    i, d, tol, htol = a["robot"], a["distance"], a["tol"], a["heading_tol"]
+    lim = SimRobot(seed=0, trace=False).limits_deg
+    axes = [np.arange(lo, hi + 1e-9, a["step"]) for lo, hi in lim]
+    rows = [np.array(r) for r in _strokes((i, [(s, e) for s in axes[0] for e in axes[1]]))]
+    n = len(rows)
+    hits: dict[str, np.ndarray | None] = {"tol": None, "centre": None}
+
+    def take(r) -> bool:
+        """Note ``r`` as a hit; True when it is within the centre."""
+        if hits["tol"] is None and abs(r[2] - d) <= tol and abs(r[3]) <= htol:
+            hits["tol"] = r
+        if abs(r[2] - d) <= TARGET_CENTRE * tol and abs(r[3]) <= LIMIT_CENTRE * htol:
+            hits["centre"] = r
+            return True
+        return False
+
+    if not any(take(r) for r in rows):
+        g = np.array(rows).reshape(len(axes[0]), len(axes[1]), 4)
+        edges = []
+        for p, q in [((j, k), (j + 1, k)) for j in range(len(axes[0]) - 1)
+                     for k in range(len(axes[1]))] + [
+                ((j, k), (j, k + 1)) for j in range(len(axes[0]))
+                for k in range(len(axes[1]) - 1)]:
+            u, v = g[p], g[q]
+            if abs(u[3]) <= htol and abs(v[3]) <= htol and (u[2] - d) * (v[2] - d) < 0:
+                edges.append((min(abs(u[2] - d), abs(v[2] - d)), u, v))
+        for _, u, v in sorted(edges, key=lambda e: e[0])[:ABLE_EDGES]:
+            for _ in range(ABLE_STEPS):
+                r = np.array(_strokes((i, [tuple((u[:2] + v[:2]) / 2)]))[0])
+                n += 1
+                if take(r):
+                    break
+                u, v = (u, r) if (u[2] - d) * (r[2] - d) < 0 else (r, v)
+            if hits["centre"] is not None:
+                break
+    out = {"group": a["group"], "robot": i, "distance": d, "strokes": n}
+    for name, key in (("tol", "able"), ("centre", "able_centre")):
+        h = hits[name]
+        out[key] = h is not None
+        out[key + "_stroke"] = None if h is None else [float(h[0]), float(h[1]),
+                                                       float(h[2]), float(h[3])]
+    return {**out, "cpu_s": time.process_time() - c0}
+
+
+def able_saved(results: list[dict], args, store, have: dict | None = None,
+               search: bool = True) -> dict[tuple[str, int], dict]:
+    """(group, robot) -> whether the robot can make the group's distance: True with
+    ``by`` "a learner" when some run on it converged and was within tolerance in truth;
+    else the :func:`able` finding in ``have`` (default: ``store``'s), or with ``search``
+    searched now and saved in ``store``. Without ``search`` a robot not found is left out
+    (the bars then count it as able)."""
+    if have is None:
+        have = dict(store.able) if store is not None else {}
+    out, todo = {}, {}
+    for r in results:
+        u = (r["group"], r["robot"])
+        if r["converged"] and r["true_ok"]:
+            out[u] = {"group": u[0], "robot": u[1], "able": True, "able_centre": True,
+                      "by": "a learner"}
+        else:
+            todo.setdefault(u, r["distance"])
+    todo = {u: d for u, d in todo.items() if u not in out}
+    out.update({u: have[u] for u in todo if u in have})
+    run = [dict(group=u[0], robot=u[1], distance=d, tol=args.tolerance,
+                heading_tol=args.heading_tol, step=args.grid_step)
+           for u, d in todo.items() if u not in have]
+    if run and search:
+        with ProcessPoolExecutor(max(1, args.workers)) as pool:
+            for found in pool.map(able, run):
+                found["by"] = "grid"
+                if store is not None:
+                    store.add_able(found)
+                out[found["group"], found["robot"]] = found
+    return out
 
 
 def landscape(n: int, points: int = 7) -> None:
@@ -325,9 +430,11 @@ def _fmt(v: float, budget: int) -> str:
     return f">{budget}" if v > budget else f"{v:g}"
 
 
-def table(results: list[dict], budget: int, rng) -> str:
+def table(results: list[dict], budget: int, rng, able: dict | None = None) -> str:
     """Per (distance, start, learner, settings): the headline figures, and each against
-    the shipped defaults of the same start on the same (robot, seed) units."""
+    the shipped defaults of the same start on the same (robot, seed) units; ``able``
+    ((group, robot) -> :func:`able_saved`'s finding) adds the bars on the robots that
+    can make the distance."""
     out = []
     keys = sorted({(r["group"], r["start"]) for r in results},
                   key=lambda k: (k[0] != "4", k[0], STARTS.index(k[1])))
@@ -367,7 +474,9 @@ def table(results: list[dict], budget: int, rng) -> str:
                        f"{sum(r['true_ok'] for r in conv)}/{len(conv)} | {cr} | {ob} | "
                        f"{mins:.2f} | {paired} |")
         if base is not None:
-            out.append("\n" + bars(groups, base, budget))
+            out.append("\n" + bars(groups, base, budget,
+                                    None if able is None else
+                                    {u[1]: f for u, f in able.items() if u[0] == group}))
     out.append(prior_comparison(results, budget))
     return "\n".join(out)
 
@@ -384,12 +493,14 @@ def _paired(runs: dict, base: dict, budget: int, rng):
     return d, float(lo), float(hi)
 
 
-def bars(groups: dict, base: dict, budget: int) -> str:
+def bars(groups: dict, base: dict, budget: int, able: dict | None = None) -> str:
     """Issue 17's bars for the shipped defaults (``base``: unit -> result) in one block
     (``groups``: (label, settings) -> unit -> result): >= 98 % converged, >= 98 % of those
     within tolerance in truth, no ``cannot_reach`` on a unit a peer converged on, and
     fewer strokes than every peer row (every learner not onearm's), the paired 95 %
-    interval of the peer minus the defaults above zero."""
+    interval of the peer minus the defaults above zero. With ``able`` (robot -> whether
+    it can make the distance), the first bar again on the units of robots that can.
+    """
     rng = np.random.default_rng(1)
     conv = [r for r in base.values() if r["converged"]]
     ok = sum(r["true_ok"] for r in conv)
@@ -410,7 +521,28 @@ def bars(groups: dict, base: dict, budget: int) -> str:
             f"{len(conv)} (>= 98 %: {yes(conv and ok >= 0.98 * len(conv))}); cannot_reach "
             f"where a peer converged {cr} ({yes(cr == 0)}); fewer strokes than every peer, "
             f"interval above zero: {yes(not short)}"
-            + (f" (not against: {', '.join(short)})" if short else ""))
+            + (f" (not against: {', '.join(short)})" if short else "")
+            + ("" if able is None else _able_bar(base, able)))
+
+
+def _able_bar(base: dict, able: dict) -> str:
+    """The converged bar again on the units whose robot can make the distance within the
+    confirmation rule's centre (``able``: robot -> :func:`able_saved`'s finding; a robot
+    with none counts as able)."""
+    robots = sorted({u[0] for u in base})
+
+    def n(key):
+        return sum(able.get(i, {}).get(key, True) for i in robots)
+
+    no = [i for i in robots if not able.get(i, {}).get("able_centre", True)]
+    units = [u for u in base if u[0] not in no]
+    conv = sum(base[u]["converged"] for u in units)
+    return (f"\nrobots that can make it (a learner converged within tolerance in truth, or "
+            f"a grid and bisection search in truth): within tolerance {n('able')} of "
+            f"{len(robots)}, within the confirmation rule's centre {n('able_centre')}"
+            + (f" (not found on {', '.join(map(str, no))})" if no else "")
+            + f"; converged on those within the centre {conv}/{len(units)} (>= 98 %: "
+            + ("yes" if units and conv >= 0.98 * len(units) else "NO") + ")")
 
 
 def prior_comparison(results: list[dict], budget: int) -> str:
@@ -489,10 +621,10 @@ def plot(results: list[dict], budget: int, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def report(results: list[dict], args, header: list[str]) -> None:
+def report(results: list[dict], args, header: list[str], able: dict | None = None) -> None:
     rng = np.random.default_rng(0)
     print("\n".join(header))
-    print(table(results, args.budget, rng))
+    print(table(results, args.budget, rng, able))
     ends = sorted({r["status"] for r in results})
     print("\nhow runs ended: " + ", ".join(
         f"{s} {sum(r['status'] == s for r in results)}" for s in ends))
@@ -568,10 +700,12 @@ def main(argv=None) -> int:
         if len(budgets) != 1:
             ap.error(f"the files hold runs of budgets {sorted(budgets)}: merge one budget")
         args.budget = budgets.pop()
+        able_found = able_saved(results, args, None, _benchjobs.able_lines(args.merge),
+                                search=False)
         report(results, args, ["merged runs:"] + argvs
                + [f"code: {_benchjobs.describe(ident)}",
                   "held-out robots (final)" if phase == "final" else
-                  "DEVELOPMENT: tuning robots only; every candidate shown"])
+                  "DEVELOPMENT: tuning robots only; every candidate shown"], able_found)
         return 0
     for d in args.distances:
         try:
@@ -638,6 +772,7 @@ def main(argv=None) -> int:
                 final += run_all(final_jobs(args, ids, dist, chosen, lim), args, "final",
                                  store)
             header.append(f"held-out robots: seed {args.heldout_seed}")
+        able_found = able_saved(final, args, store)
     except KeyboardInterrupt:
         if store is not None:
             print(f"stopped: {sum(1 for _ in store.done)} job results are saved in "
@@ -645,7 +780,7 @@ def main(argv=None) -> int:
                   "to do the rest", file=sys.stderr)
         return 130
     header.append(f"wall time {time.perf_counter() - t0:.0f} s")
-    report(final, args, header)
+    report(final, args, header, able_found)
     return 0
 
 

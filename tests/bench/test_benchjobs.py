@@ -3,6 +3,7 @@ each job finishes, resumed without rerunning, pinned to the code that made them 
 code refused), the plan's counts and cost, the bars and the with/without-prior table.
 Only tuning robots are run; no held-out robot is touched."""
 
+import argparse
 import importlib.util
 import json
 import subprocess
@@ -381,3 +382,66 @@ def test_plan_calibrate_prices_with_one_job_per_learner_and_start(monkeypatch, c
                                  for st in ("nothing", "user"))
     out = capsys.readouterr().out
     assert "| TPE | nothing | 12 | 0 | 12 | 3.0 | 0.01 |" in out
+
+
+def test_the_converged_bar_is_repeated_on_the_robots_that_can_make_the_distance():
+    """A robot on which no stroke reaches the confirmation rule's centre is left out of
+    the second converged bar, and named; the first bar still counts it."""
+    rs = ([_r(sb.DEFAULTS, 0, 100, "budget")] + [_r(sb.DEFAULTS, i, 4) for i in range(1, 50)]
+          + [_r("TPE", i, 20) for i in range(1, 50)])
+    able = {("4", 0): {"able": True, "able_centre": False}}
+    text = sb.table(rs, 100, np.random.default_rng(0), able)
+    assert "converged 49/50 (>= 98 %: yes)" in text
+    assert ("within tolerance 50 of 50, within the confirmation rule's centre 49 (not found "
+            "on 0); converged on those within the centre 49/49 (>= 98 %: yes)") in text
+    assert "within the confirmation rule's centre" not in sb.table(
+        rs, 100, np.random.default_rng(0))
+
+
+def test_reachability_is_searched_once_for_robots_no_learner_made_and_saved(tmp_path,
+                                                                            monkeypatch):
+    calls = []
+
+    def fake_able(a):
+        calls.append(a["robot"])
+        return {"group": a["group"], "robot": a["robot"], "distance": a["distance"],
+                "able": False, "able_centre": False, "strokes": 1, "cpu_s": 0.0}
+
+    monkeypatch.setattr(sb, "able", fake_able)
+    monkeypatch.setattr(sb, "ProcessPoolExecutor", _SerialPool)
+    args = argparse.Namespace(tolerance=0.5, heading_tol=5.0, grid_step=10.0, workers=1)
+    rs = [_r(sb.DEFAULTS, 0, 100, "budget"), _r("TPE", 0, 100, "budget"),
+          _r(sb.DEFAULTS, 1, 100, "budget"), _r("TPE", 1, 9)]
+    store = bj.Results(tmp_path / "r.jsonl", IDENT, ["x"])
+    got = sb.able_saved(rs, args, store)
+    assert calls == [0]  # robot 1 was made by TPE
+    assert got[("4", 1)]["by"] == "a learner" and got[("4", 0)]["by"] == "grid"
+    again = sb.able_saved(rs, args, bj.Results(tmp_path / "r.jsonl", IDENT, ["x"]))
+    assert calls == [0] and again[("4", 0)]["able"] is False
+    assert bj.able_lines([tmp_path / "r.jsonl"])[("4", 0)]["able_centre"] is False
+
+
+class _SerialPool:
+    def __init__(self, *a):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False
+
+    def map(self, fn, it):
+        return map(fn, it)
+
+
+@pytest.mark.needs("mujoco", "sim")
+def test_the_reachability_search_finds_a_reachable_distance_and_not_an_impossible_one():
+    """On a coarse grid (25 strokes) of a tuning robot: 4 cm is made (within the centre,
+    by the grid or the bisection), 30 cm is not."""
+    a = dict(group="4", robot=sb.TUNE_BASE, tol=0.5, heading_tol=5.0, step=45.0)
+    yes = sb.able({**a, "distance": 4.0})
+    assert yes["able"] and yes["able_centre"]
+    assert abs(yes["able_centre_stroke"][2] - 4.0) <= 0.25
+    no = sb.able({**a, "distance": 30.0})
+    assert not no["able"] and not no["able_centre"] and no["strokes"] == 25
