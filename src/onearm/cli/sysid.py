@@ -41,8 +41,9 @@ def add_commands(sub) -> dict:
                    "quarter of the strokes, spread over what they cover)")
     p.add_argument("--evals", type=int, default=120,
                    help="simulated-robot evaluations, each replaying every stroke (default 120)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the CMA-ES search; with "
-                   "--record, of the robot's sensor noise (sim, emulated Pi)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the CMA-ES search "
+                   "(default 0); with --record, of the robot's sensor noise (sim, emulated "
+                   "Pi; default 0, saved in the recording, which goes on with it)")
     g = p.add_argument_group("recording (--record DIR)")
     g.add_argument("--record", metavar="DIR",
                    help="make strokes spread over the working region on the robot and "
@@ -107,7 +108,7 @@ def _fit(args: argparse.Namespace) -> int:
             sys.stderr.write(f"\r{evals} evaluations, best mean squared error {best:.4f}")
             sys.stderr.flush()
 
-    r = sysid.fit(strokes, names, base, max_evals=args.evals, seed=args.seed,
+    r = sysid.fit(strokes, names, base, max_evals=args.evals, seed=args.seed or 0,
                   progress=progress, held=held, region=region)
     if sys.stderr.isatty():
         sys.stderr.write("\n")
@@ -146,6 +147,11 @@ def _record(args: argparse.Namespace) -> int:
             raise BadInput(f"{folder} holds an unfinished recording, continued with its saved "
                            f"settings: give no {given[0]} with it (or record in a new folder)")
         settings = saved["config"]
+        seed = settings.get("seed", 0)
+        if args.seed is not None and args.seed != seed:
+            raise BadInput(f"{folder} holds an unfinished recording made with --seed {seed}, "
+                           f"not --seed {args.seed}: give --seed {seed} or none to continue "
+                           "it, or record in a new folder")
         if settings.get("robot") == "sim":
             check_recorded(saved, settings.get("robot_config"), settings.get("variant", 0),
                            f"--record {folder}", new="record in a new folder")
@@ -156,7 +162,7 @@ def _record(args: argparse.Namespace) -> int:
                            f"{sysid.RECORD_STROKES})")
         settings = {"robot": args.robot or "sim", "emulate": bool(args.emulate),
                     "robot_config": args.robot_config, "variant": args.variant or 0,
-                    "seed": args.seed}
+                    "seed": args.seed or 0}
     config = RunConfig.from_dict({"task": "crawl", **settings},
                                  flags={"robot", "emulate", "robot_config", "variant", "seed"})
     robot = make_robot(config)

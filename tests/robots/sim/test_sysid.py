@@ -259,3 +259,26 @@ def test_a_fault_on_the_emulated_pi_stops_safely_and_the_recording_continues(
     assert main(["sysid", "--record", str(rec)]) == 0  # healthy devices: the rest
     assert len(load_strokes([rec])) == 4 and not (rec / "stop.json").exists()
     assert json.loads((rec / "config.json").read_text())["config"]["robot"] == "pi"
+
+
+def test_a_continued_recording_refuses_another_seed_and_takes_its_own(tmp_path, capsys):
+    rec = tmp_path / "rec"
+    assert main(["sysid", "--record", str(rec), "--strokes", "4", "--seed", "5"]) == 0
+    assert json.loads((rec / "config.json").read_text())["config"]["seed"] == 5
+    whole = (rec / "strokes.csv").read_text()
+    (rec / "strokes.csv").write_text("".join(whole.splitlines(True)[:3]))  # 2 strokes of 4
+    before = {p.name: p.read_bytes() for p in rec.iterdir()}
+    for seed in ("0", "6"):
+        code, err = _err(capsys, "sysid", "--record", str(rec), "--seed", seed)
+        assert code == 2 and err.count("\n") == 1, err
+        assert f"made with --seed 5, not --seed {seed}: give --seed 5 or none" in err
+        assert {p.name: p.read_bytes() for p in rec.iterdir()} == before
+    assert main(["sysid", "--record", str(rec), "--seed", "5"]) == 0  # the same: it goes on
+    lines = (rec / "strokes.csv").read_text().splitlines(True)
+    assert len(lines) == 5 and lines[:3] == whole.splitlines(True)[:3]
+
+
+def test_a_new_recording_without_seed_records_seed_0(tmp_path, capsys):
+    rec = tmp_path / "rec"
+    assert main(["sysid", "--record", str(rec), "--strokes", "4"]) == 0
+    assert json.loads((rec / "config.json").read_text())["config"]["seed"] == 0
