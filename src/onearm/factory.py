@@ -59,30 +59,68 @@ def make_robot(config: RunConfig) -> Robot:
 
 
 def robot_meta(config: RunConfig) -> dict[str, Any]:
-    """The keys a run's config.json adds for the robot ``config`` makes: a sim run's
-    record of it (:func:`onearm.robots.sim.params.robot_meta`), none for the others."""
+    """The keys a run's config.json adds for the robot ``config`` makes: a simulated
+    robot's record of it (sim, the emulated Pi: :func:`onearm.robots.sim.params.robot_meta`),
+    none for the others."""
     from onearm.robots.sim.params import robot_meta as meta_of
 
-    return meta_of(config.robot, config.robot_config, config.variant)
+    return meta_of(config.robot, config.robot_config, config.variant, config.emulate)
 
 
-def check_robot(meta: dict[str, Any], config: RunConfig, what: str, given: bool) -> None:
-    """BadInput if a sim run's config.json (``meta``) records another robot than
-    ``config`` makes now (:func:`onearm.robots.sim.params.check_recorded`)."""
-    if config.robot == "sim":
-        from onearm.robots.sim.params import check_recorded
+def check_robot(meta: dict[str, Any], config: RunConfig, what: str, given: bool,
+                new: str = "start a new run") -> None:
+    """BadInput if a sim or emulated Pi run's config.json (``meta``) records another
+    simulated robot than ``config`` makes now (:func:`onearm.robots.sim.params.
+    check_recorded`; ``what``, ``given`` and ``new`` as there)."""
+    from onearm.robots.sim.params import check_recorded, simulated
 
-        check_recorded(meta, config.robot_config, config.variant, what, given)
+    sim = simulated(config.robot, config.robot_config, config.variant, config.emulate)
+    if sim is not None:
+        check_recorded(meta, *sim, what, given, new, emulated=config.robot == "pi")
 
 
 def unrecorded_build(meta: dict[str, Any], config: RunConfig, what: str) -> str | None:
-    """The warning for a sim run whose config.json (``meta``) does not record its build,
-    which may differ from the one ``config`` makes now; None otherwise."""
-    if config.robot != "sim":
-        return None
-    from onearm.robots.sim.params import unrecorded_warning
+    """The warning for a sim or emulated Pi run whose config.json (``meta``) does not
+    record its build, which may differ from the one ``config`` makes now; None otherwise."""
+    from onearm.robots.sim.params import simulated, unrecorded_warning
 
-    return unrecorded_warning(meta, config.robot_config, what)
+    sim = simulated(config.robot, config.robot_config, config.variant, config.emulate)
+    if sim is None:
+        return None
+    return unrecorded_warning(meta, sim[0], what, emulated=config.robot == "pi")
+
+
+def robot_named(config: RunConfig) -> str:
+    """The robot ``config`` makes, as the command line names it."""
+    if config.robot == "sim":
+        return "--robot sim" + (f" --variant {config.variant}" if config.variant else "")
+    return f"--robot {config.robot}" + (" --emulate" if config.emulate else "")
+
+
+def check_made_on(meta: dict[str, Any], run: RunConfig, config: RunConfig, what: str,
+                  who: str, new: str) -> str | None:
+    """BadInput unless the run whose config.json holds ``meta`` (its config ``run``) was
+    made on the robot ``config`` makes, the one command ``who`` drives: the same robot
+    (:func:`robot_named`) and, on a simulated one (sim, the emulated Pi), the one the
+    run records (:func:`check_robot`, as ``--resume`` checks it). ``what`` names the run
+    and how it is given, ``new`` the fix. For a run that records no simulated robot (made
+    before runs did), the warning that it cannot be checked; else None."""
+    from onearm.robots.sim.params import DEFAULT_BUILD_CHANGED, RECORD_KEY
+
+    made, drives = robot_named(run), robot_named(config)
+    if made != drives:
+        other = f", or {who} with {made}" if run.robot != "sim" or not run.variant else ""
+        raise BadInput(f"{what}: made on {made}, and {who} drives {drives}: {new}{other}")
+    check_robot(meta, config, what, config.robot == "sim" and config.robot_config is not None,
+                new)
+    if not robot_meta(config) or RECORD_KEY in meta:
+        return None
+    build = (f"--robot-config {config.robot_config}" if config.robot == "sim"
+             and config.robot_config is not None else "the default build")
+    return (f"warning: {what}: its config.json does not record the robot it was made on (a "
+            f"run from before runs recorded it), so {who} cannot check that it was made on "
+            f"{build}, which {who} drives (the default build was the straight one until "
+            f"{DEFAULT_BUILD_CHANGED}): if it was not, {new}")
 
 
 def make_angle_map(config: RunConfig, robot: Robot) -> AngleMap:

@@ -31,12 +31,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from onearm.config import load_json_config
+from onearm.config import RunConfig, load_json_config
 from onearm.errors import BadInput
-from onearm.factory import make_angle_map
+from onearm.factory import check_made_on as made_on, make_angle_map
 from onearm.learner.network import load_network
 from onearm.records import CONFIG, append_csv_row, atomic_write, fmt
-from onearm.reports.records import load_run
+from onearm.reports.records import load_meta, load_run
 from onearm.robots.pose import compose, rotate
 
 COLUMNS = ["stroke", "kind", "servo1_deg", "servo2_deg", "dx_cm", "dy_cm", "dheading_deg",
@@ -81,6 +81,19 @@ def crawl_length(distance_cm: float, motion_range: list[float]) -> float:
     lo, hi = motion_range
     n = max(1, math.ceil(distance_cm / hi - 1e-9))
     return float(min(hi, max(lo, distance_cm / n)))
+
+
+def check_made_on(run_dir: str | Path, task: str, config: RunConfig, flag: str) -> str | None:
+    """BadInput unless the ``task`` run in ``run_dir`` (given as ``flag``) was made on the
+    robot ``config`` makes, the one reach drives (:func:`onearm.factory.check_made_on`);
+    the warning for a run that does not record its simulated robot, else None. A run of
+    another task passes: :func:`learned_stroke` refuses it."""
+    run_dir = Path(run_dir)
+    meta, run = load_meta(run_dir), load_json_config(run_dir / CONFIG)
+    if run.task != task:
+        return None
+    return made_on(meta, run, config, f"{flag} {run_dir}", "reach",
+                   f"train a {task} run on this robot")
 
 
 def learned_stroke(run_dir: str | Path, task: str, robot) -> LearnedStroke:

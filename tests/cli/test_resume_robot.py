@@ -68,18 +68,49 @@ def test_a_variant_run_records_the_distributions_its_robot_config_sets(tmp_path,
     assert folder_bytes(d) == before
 
 
-def test_kinematic_and_pi_runs_record_no_robot(tmp_path, capsys):
+def test_kinematic_and_real_pi_runs_record_no_robot(tmp_path, capsys):
+    from onearm.config import RunConfig
+    from onearm.factory import robot_meta
+
     d = tmp_path / "k"
     assert run(capsys, "train", "--max-generations", "1", "--quiet", "--out", str(d))[0] == 3
     assert list(meta(d)) == ["onearm_version", "columns", "config"]
+    assert robot_meta(RunConfig(robot="pi", robot_config="my-pi.toml", task="crawl")) == {}
+
+
+EMULATED = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--no-root-search",
+            "--explore", "2", "--quiet"]
+
+
+def test_an_emulated_pi_run_records_the_default_build_and_resumes_on_no_other(tmp_path,
+                                                                              capsys):
+    from onearm.robots.sim.params import robot_record
+
     d = tmp_path / "p"
-    assert run(capsys, "train", "--robot", "pi", "--emulate", "--task", "crawl",
-               "--no-root-search", "--explore", "2", "--max-generations", "1", "--quiet",
-               "--out", str(d))[0] == 3
-    assert list(meta(d)) == ["onearm_version", "columns", "config"]
+    assert run(capsys, *EMULATED, "--max-generations", "1", "--out", str(d))[0] == 3
+    m = meta(d)
+    assert list(m) == ["onearm_version", "columns", "config", "sim_robot"]
+    assert m["sim_robot"] == robot_record(None) and m["sim_robot"]["params"] == {}
+    assert m["sim_robot"]["geometry"]["arm_yaw_deg"] == -15.0
     code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "2",
                        "--robot-config", "straight")
     assert code == 2 and one_line(err) and "is a pi run" in err, err
+    m["sim_robot"]["geometry"]["arm_yaw_deg"] = 0.0  # as if made on the old default
+    (d / "config.json").write_text(json.dumps(m, indent=2) + "\n")
+    before = folder_bytes(d)
+    code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "2")
+    assert code == 2 and one_line(err), err
+    assert (f"--resume {d}: made on another robot than the default build the emulated Pi "
+            "runs on gives now: arm_yaw_deg recorded 0, now -15") in err
+    assert err.rstrip().endswith("start a new run")
+    assert folder_bytes(d) == before
+    drop_record(d)  # made before runs recorded it: a warning, and it resumes
+    code, _, err = run(capsys, "train", "--resume", str(d), "--max-generations", "2")
+    assert code == 3, err
+    warning = [line for line in err.splitlines() if "warning" in line]
+    assert len(warning) == 1 and "does not record the build" in warning[0]
+    assert "the emulated Pi runs on the default build alone" in warning[0]
+    assert len(rows(d)) == 2
 
 
 @pytest.mark.parametrize("edit", ["[params]\ntip_friction = 1.0\n",
@@ -211,11 +242,39 @@ def test_an_unfinished_recording_goes_on_only_on_its_robot(tmp_path, capsys):
 
 def test_a_sim_reach_records_its_robot(tmp_path, capsys):
     c = tmp_path / "c"
-    assert run(capsys, *SIM, "--max-generations", "1", "--out", str(c))[0] == 3
+    assert run(capsys, *SIM, "--max-generations", "1", "--robot-config", "straight",
+               "--out", str(c))[0] == 3
     run(capsys, "reach", "--goal", "8", "0", "--crawl", str(c), "--max-strokes", "1",
         "--robot-config", "straight", "--out", str(tmp_path / "g"))
     m = meta(tmp_path / "g")
     assert list(m)[-1] == "sim_robot" and m["sim_robot"]["geometry"]["arm_yaw_deg"] == 0.0
+
+
+def test_reach_refuses_runs_made_on_another_robot_than_it_drives(tmp_path, capsys):
+    c, g = tmp_path / "c", tmp_path / "g"
+    assert run(capsys, *SIM, "--max-generations", "1", "--out", str(c))[0] == 3
+    reach = ["reach", "--goal", "8", "0", "--crawl", str(c), "--max-strokes", "1",
+             "--out", str(g)]
+    code, out, err = run(capsys, *reach, "--robot-config", "straight")
+    assert code == 2 and one_line(err) and out == "", err
+    assert (f"--crawl {c}: made on another robot than --robot-config straight gives now: "
+            "arm_yaw_deg recorded -15, now 0 (config.json's sim_robot): give the robot "
+            "config it was made on, or train a crawl run on this robot") in err
+    assert not g.exists()
+    code, out, err = run(capsys, *reach, "--robot", "pi", "--emulate")
+    assert code == 2 and one_line(err) and out == "", err
+    assert (f"--crawl {c}: made on --robot sim, and reach drives --robot pi --emulate: "
+            "train a crawl run on this robot, or reach with --robot sim") in err
+    assert not g.exists()
+    code, _, err = run(capsys, *reach, "--turn", str(c))  # a crawl run as the turn run
+    assert code == 2 and one_line(err) and "--task turn" in err, err
+    # made before runs recorded their robot: a warning, and the reach goes on
+    drop_record(c)
+    code, _, err = run(capsys, *reach, "--robot-config", "straight")
+    warning = [line for line in err.splitlines() if "warning" in line]
+    assert len(warning) == 1 and f"--crawl {c}: its config.json does not record" in warning[0]
+    assert "made on --robot-config straight, which reach drives" in warning[0]
+    assert (g / "config.json").is_file(), err
 
 
 def test_docs_say_what_config_json_records_of_the_robot():

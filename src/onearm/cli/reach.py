@@ -10,7 +10,7 @@ from pathlib import Path
 from onearm.config import RunConfig
 from onearm.errors import BadInput
 from onearm.factory import make_robot, robot_meta
-from onearm.reach import learned_stroke, reach
+from onearm.reach import check_made_on, learned_stroke, reach
 
 
 # -- CLI ----------------------------------------------------------------------------------
@@ -31,7 +31,8 @@ def add_commands(sub) -> dict:
     p.add_argument("--robot", choices=["sim", "pi"], default="sim",
                    help="sim (MuJoCo, default) or pi (the real robot)")
     p.add_argument("--emulate", action="store_true", help="pi: emulated devices")
-    p.add_argument("--robot-config", help="pi: the robot TOML")
+    p.add_argument("--robot-config", help="sim: the build (a shipped one's name or "
+                   "FILE.toml); pi: the robot TOML. The runs must be made on the same robot")
     p.add_argument("--seed", type=int, default=0, help="sensor noise of sim/emulation")
     p.add_argument("--out", metavar="DIR", required=True, help="new directory for the records")
     return {"reach": _cmd}
@@ -48,6 +49,10 @@ def _cmd(args: argparse.Namespace) -> int:
         raise BadInput(f"max-strokes {args.max_strokes} is invalid: give a whole number >= 1")
     config = RunConfig(robot=args.robot, seed=args.seed, emulate=args.emulate,
                        robot_config=args.robot_config, task="crawl")
+    for flag, run_dir, task in (("--crawl", args.crawl, "crawl"), ("--turn", args.turn, "turn")):
+        warning = run_dir and check_made_on(run_dir, task, config, flag)
+        if warning:
+            print(f"onearm: {warning}", file=sys.stderr)
     robot = make_robot(config)
     try:
         crawl = learned_stroke(args.crawl, "crawl", robot)

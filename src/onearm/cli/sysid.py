@@ -125,9 +125,8 @@ def _fit(args: argparse.Namespace) -> int:
 
 def _record(args: argparse.Namespace) -> int:
     from onearm.config import RunConfig
-    from onearm.factory import make_robot
+    from onearm.factory import check_robot, make_robot
     from onearm.robots.sim import sysid
-    from onearm.robots.sim.params import check_recorded
 
     folder = Path(args.record)
     if not args.record.strip():
@@ -152,9 +151,6 @@ def _record(args: argparse.Namespace) -> int:
             raise BadInput(f"{folder} holds an unfinished recording made with --seed {seed}, "
                            f"not --seed {args.seed}: give --seed {seed} or none to continue "
                            "it, or record in a new folder")
-        if settings.get("robot") == "sim":
-            check_recorded(saved, settings.get("robot_config"), settings.get("variant", 0),
-                           f"--record {folder}", new="record in a new folder")
     else:
         strokes = sysid.RECORD_STROKES if args.strokes is None else args.strokes
         if not 4 <= strokes <= 1000:
@@ -165,6 +161,8 @@ def _record(args: argparse.Namespace) -> int:
                     "seed": args.seed or 0}
     config = RunConfig.from_dict({"task": "crawl", **settings},
                                  flags={"robot", "emulate", "robot_config", "variant", "seed"})
+    if saved is not None:  # on the robot it was made on (sim, the emulated Pi)
+        check_robot(saved, config, f"--record {folder}", False, new="record in a new folder")
     robot = make_robot(config)
     total = 0
     try:

@@ -359,8 +359,9 @@ def load_robot_config(path: str | Path | None, variant: int = 0) -> SimParams:
     return make_params(variant, fixed, dists, str(path))
 
 
-#: The key of a sim run's config.json (and a ``sysid --record`` folder's, a sim reach's)
-#: that records the robot it ran on (:func:`robot_record`).
+#: The key of a sim or emulated Pi run's config.json (and a ``sysid --record`` folder's,
+#: a reach's on those robots) that records the simulated robot it ran on
+#: (:func:`robot_record`).
 RECORD_KEY = "sim_robot"
 
 #: When the default build changed: before, ``[geometry] arm_yaw_deg`` was 0 (the build that
@@ -422,19 +423,35 @@ def yaw_unrecorded(path: str | Path | None) -> bool:
     return "arm_yaw_deg" not in fixed
 
 
-def robot_meta(robot: str, path: str | Path | None, variant: int = 0) -> dict[str, Any]:
-    """The keys a record's config.json adds for the robot it is made on: for ``robot``
-    ``sim``, :data:`RECORD_KEY` (:func:`robot_record`); none for another robot."""
-    return {RECORD_KEY: robot_record(path, variant)} if robot == "sim" else {}
+def simulated(robot: str, path: str | Path | None, variant: int = 0,
+              emulate: bool = False) -> tuple[str | Path | None, int] | None:
+    """The sim robot config and variant of the simulated robot a record is made on:
+    ``robot`` ``sim``'s own (``path``, ``variant``); the emulated Pi's (``emulate``), whose
+    devices the default build drives (``path`` is then the Pi's TOML): (None, 0); None for
+    a robot with no simulator (kinematic, the real Pi)."""
+    if robot == "sim":
+        return path, variant
+    return (None, 0) if robot == "pi" and emulate else None
+
+
+def robot_meta(robot: str, path: str | Path | None, variant: int = 0,
+               emulate: bool = False) -> dict[str, Any]:
+    """The keys a record's config.json adds for the robot it is made on: for a simulated
+    robot (:func:`simulated`: ``sim``, the emulated Pi), :data:`RECORD_KEY`
+    (:func:`robot_record`); none for another robot."""
+    sim = simulated(robot, path, variant, emulate)
+    return {} if sim is None else {RECORD_KEY: robot_record(*sim)}
 
 
 def check_recorded(meta: dict[str, Any], path: str | Path | None, variant: int, what: str,
-                   given: bool = False, new: str = "start a new run") -> None:
+                   given: bool = False, new: str = "start a new run",
+                   emulated: bool = False) -> None:
     """BadInput unless the robot recorded in ``meta`` (a config.json's content) is the one
     robot config ``path`` (``given`` on the command line, else the saved one) resolves to
     now; a record without it passes (:func:`yaw_unrecorded` tells whether to warn).
     ``what`` names the record and how it goes on, e.g. ``--resume runs/a``; ``new`` is
-    the other fix, starting afresh."""
+    the other fix, starting afresh, and the only one for the ``emulated`` Pi, which has
+    no sim robot config (it runs on the default build, ``path`` None)."""
     if RECORD_KEY not in meta:
         return
     rec = meta[RECORD_KEY]
@@ -446,6 +463,10 @@ def check_recorded(meta: dict[str, Any], path: str | Path | None, variant: int, 
     if not diffs:
         return
     more = f" (and {len(diffs) - 1} more)" if len(diffs) > 1 else ""
+    if emulated:
+        raise BadInput(f"{what}: made on another robot than the default build the emulated "
+                       f"Pi runs on gives now: {diffs[0]}{more} (config.json's {RECORD_KEY}): "
+                       f"{new}")
     if given:
         source, fix = f"--robot-config {path}", "give the robot config it was made on"
     elif path is not None and robot_config_path(path).parent != BUILDS:
@@ -458,14 +479,20 @@ def check_recorded(meta: dict[str, Any], path: str | Path | None, variant: int, 
                    f"(config.json's {RECORD_KEY}): {fix}, or {new}")
 
 
-def unrecorded_warning(meta: dict[str, Any], path: str | Path | None, what: str) -> str | None:
+def unrecorded_warning(meta: dict[str, Any], path: str | Path | None, what: str,
+                       emulated: bool = False) -> str | None:
     """The warning for a sim record whose config.json (``meta``) does not record its
-    robot, made with robot config ``path``, if it may have been made on another build
-    than the one it resolves to now; else None. ``what``: the record and its command."""
+    robot, made with robot config ``path`` (the ``emulated`` Pi: None, the default
+    build), if it may have been made on another build than the one it resolves to now;
+    else None. ``what``: the record and its command."""
     if RECORD_KEY in meta or not yaw_unrecorded(path):
         return None
+    if emulated:
+        fix = "the emulated Pi runs on the default build alone: start a new run"
+    elif path is None:
+        fix = "resume it with --robot-config straight"
+    else:
+        fix = f"add arm_yaw_deg = 0.0 to {path}'s [geometry] table before resuming it"
     return (f"warning: {what}: its config.json does not record the build it was made on, "
             f"and the default build became the yawed one (arm_yaw_deg -15, was 0) on "
-            f"{DEFAULT_BUILD_CHANGED}: if it was made on the old default, "
-            + ("resume it with --robot-config straight" if path is None else
-               f"add arm_yaw_deg = 0.0 to {path}'s [geometry] table before resuming it"))
+            f"{DEFAULT_BUILD_CHANGED}: if it was made on the old default, {fix}")

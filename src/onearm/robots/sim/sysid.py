@@ -480,8 +480,8 @@ def start_recording(folder: str | Path, settings: dict[str, Any], strokes: int,
                     region=WORKING_REGION) -> Path:
     """Make the recording folder ``folder`` (new, or an empty folder): config.json with
     the robot's ``settings`` (JSON-able: robot, emulate, robot_config, variant, seed), the
-    working region, the :func:`design` of ``strokes`` commands and, on the sim robot, the
-    robot (:func:`~onearm.robots.sim.params.robot_meta`)."""
+    working region, the :func:`design` of ``strokes`` commands and, on a simulated robot
+    (sim, the emulated Pi), the robot (:func:`~onearm.robots.sim.params.robot_meta`)."""
     folder = Path(folder)
     if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
         raise BadInput(f"--record {str(folder)!r} exists and is not an unfinished recording: "
@@ -492,7 +492,7 @@ def start_recording(folder: str | Path, settings: dict[str, Any], strokes: int,
             "design": "Halton (bases 2, 3) over the region, from its second point",
             "commands_deg": [list(c) for c in design(strokes, region)],
             **robot_meta(settings.get("robot", "sim"), settings.get("robot_config"),
-                         settings.get("variant", 0))}
+                         settings.get("variant", 0), bool(settings.get("emulate")))}
     atomic_write(folder / CONFIG, json.dumps(info, indent=1) + "\n")
     return folder
 
