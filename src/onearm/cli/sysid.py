@@ -78,7 +78,7 @@ def _cmd(args: argparse.Namespace) -> int:
 
 def _fit(args: argparse.Namespace) -> int:
     from onearm.robots.sim import sysid
-    from onearm.robots.sim.params import read_robot_config
+    from onearm.robots.sim.params import GEOMETRY, read_robot_config
 
     if not args.run_dirs:
         raise BadInput("give the runs to fit (onearm sysid RUN_DIR ... --out FILE.toml), or "
@@ -92,10 +92,18 @@ def _fit(args: argparse.Namespace) -> int:
         raise BadInput(f"--evals {args.evals} is too few: give at least 8 (one CMA-ES "
                        "generation)")
     names = tuple(n.strip() for n in args.fit.split(",")) if args.fit else sysid.DEFAULT_FIT
-    base = {}
+    # the build the strokes were made on, as recorded (a simulated robot's), else the
+    # robot config's [geometry], else the default build
+    base = sysid.recorded_geometry([*args.run_dirs, *args.held_out])
     if args.robot_config:
         fixed, _ = read_robot_config(args.robot_config)
-        base = {k: v for k, v in fixed.items() if k not in names}
+        for k in GEOMETRY:
+            if k in fixed and k in base and fixed[k] != base[k]:
+                raise BadInput(f"--robot-config {args.robot_config}: [geometry] {k} = "
+                               f"{fixed[k]:g}, but the strokes were made with {k} = "
+                               f"{base[k]:g} (their config.json's sim_robot): drop it from "
+                               "[geometry], or fit strokes made on that build")
+        base.update({k: v for k, v in fixed.items() if k not in names})
     strokes = sysid.load_strokes(args.run_dirs)
     held = sysid.load_strokes(args.held_out) if args.held_out else None
     if not strokes:

@@ -258,7 +258,9 @@ def test_a_fault_on_the_emulated_pi_stops_safely_and_the_recording_continues(
     assert len(load_strokes([rec])) == 2  # what was recorded can be fitted already
     assert main(["sysid", "--record", str(rec)]) == 0  # healthy devices: the rest
     assert len(load_strokes([rec])) == 4 and not (rec / "stop.json").exists()
-    assert json.loads((rec / "config.json").read_text())["config"]["robot"] == "pi"
+    info = json.loads((rec / "config.json").read_text())
+    assert info["config"]["robot"] == "pi"
+    assert info["sim_robot"]["geometry"]["arm_yaw_deg"] == -15.0  # the default build
 
 
 def test_a_continued_recording_refuses_another_seed_and_takes_its_own(tmp_path, capsys):
@@ -282,3 +284,45 @@ def test_a_new_recording_without_seed_records_seed_0(tmp_path, capsys):
     rec = tmp_path / "rec"
     assert main(["sysid", "--record", str(rec), "--strokes", "4"]) == 0
     assert json.loads((rec / "config.json").read_text())["config"]["seed"] == 0
+
+
+def test_the_fit_simulates_the_build_the_strokes_were_made_on(tmp_path, capsys, monkeypatch):
+    from onearm.robots.sim import sysid
+    from onearm.robots.sim.params import GEOMETRY
+
+    rec = tmp_path / "rec"
+    assert main(["sysid", "--record", str(rec), "--strokes", "4", "--robot-config",
+                 "straight"]) == 0
+    assert json.loads((rec / "config.json").read_text())["sim_robot"]["geometry"][
+        "arm_yaw_deg"] == 0.0
+    builds, predict = set(), sysid.predict
+
+    def spy(params, commands, *args, **kwargs):
+        builds.add(tuple(params[k] for k in GEOMETRY))
+        return predict(params, commands, *args, **kwargs)
+
+    monkeypatch.setattr(sysid, "predict", spy)
+    out = tmp_path / "fit.toml"
+    assert main(["sysid", str(rec), "--fit", "tip_friction", "--evals", "8",
+                 "--out", str(out)]) == 0
+    assert builds == {(0.095, -0.03, 0.0, 0.07, 0.08)}  # every candidate, and the nominal
+    fitted = load_robot_config(out)  # the written config gives that build
+    assert fitted["arm_yaw_deg"] == 0.0
+    assert "tip_friction" in tomllib.loads(out.read_text())["params"]
+    # a robot config that says another build is refused, and so is a mix of builds
+    capsys.readouterr()
+    code, err = _err(capsys, "sysid", str(rec), "--robot-config", "yawed", "--fit",
+                     "tip_friction", "--out", str(tmp_path / "f2.toml"))
+    assert code == 2 and err.count("\n") == 1, err
+    assert "[geometry] arm_yaw_deg = -15, but the strokes were made with arm_yaw_deg = 0" in err
+    other = tmp_path / "other"
+    other.mkdir()
+    meta = json.loads((rec / "config.json").read_text())
+    meta["sim_robot"]["geometry"]["arm_yaw_deg"] = -15.0
+    (other / "config.json").write_text(json.dumps(meta))
+    (other / "strokes.csv").write_bytes((rec / "strokes.csv").read_bytes())
+    code, err = _err(capsys, "sysid", str(rec), "--held-out", str(other), "--fit",
+                     "tip_friction", "--out", str(tmp_path / "f3.toml"))
+    assert code == 2 and err.count("\n") == 1 and "made on different builds" in err, err
+    assert "arm_yaw_deg 0 and -15" in err
+    assert not (tmp_path / "f2.toml").exists() and not (tmp_path / "f3.toml").exists()

@@ -34,7 +34,8 @@ import numpy as np
 from onearm.errors import BadInput, require
 from onearm.records import CONFIG, CSV, LOCK, NETS, STOP, atomic_write, append_csv_row, fmt, \
     parse_csv, read_rows, take_lock
-from onearm.robots.sim.params import PARAMS, SimParams, make_params, robot_meta
+from onearm.robots.sim.params import GEOMETRY, PARAMS, RECORD_KEY, SimParams, check_value, \
+    make_params, robot_meta
 
 #: Parameters fitted by default: the four the motion is most sensitive to and that a
 #: builder cannot weigh or read off a datasheet.
@@ -277,6 +278,36 @@ def _folder_config(d: Path) -> dict[str, Any]:
     return info
 
 
+def recorded_geometry(run_dirs) -> dict[str, float]:
+    """The build (``[geometry]``, :data:`~onearm.robots.sim.params.GEOMETRY`; metres and
+    degrees) the strokes of ``run_dirs`` were made on, as their config.json records it
+    (:data:`~onearm.robots.sim.params.RECORD_KEY`: runs and recordings on a simulated
+    robot); empty if none records one (a real robot's). BadInput if two folders record
+    different builds: one fit is one robot."""
+    found: tuple[Path, dict[str, float]] | None = None
+    for d in run_dirs:
+        d = Path(d)
+        rec = _folder_config(d).get(RECORD_KEY)
+        if rec is None:
+            continue
+        where = f"{str(d / CONFIG)!r}'s {RECORD_KEY}"
+        if not isinstance(rec, dict) or not isinstance(rec.get("geometry"), dict):
+            raise BadInput(f"{where} is not a record of a robot: the records were edited; "
+                           "restore them, or record the strokes again")
+        geometry = {k: check_value(k, v, where) for k, v in rec["geometry"].items()}
+        if found is not None and geometry != found[1]:
+            k = next(k for k in GEOMETRY if geometry.get(k) != found[1].get(k))
+            raise BadInput(f"{str(found[0])!r} and {str(d)!r} were made on different builds "
+                           f"({k} {_shown(found[1].get(k))} and {_shown(geometry.get(k))}, "
+                           f"their {RECORD_KEY}): fit the strokes of one build at a time")
+        found = (d, geometry)
+    return {} if found is None else found[1]
+
+
+def _shown(v) -> str:
+    return "unset" if v is None else f"{v:g}"
+
+
 def record_region(run_dirs) -> tuple[tuple[float, float], tuple[float, float]]:
     """The working region the recordings among ``run_dirs`` were made over (the first
     one's), else :data:`WORKING_REGION`."""
@@ -447,7 +478,8 @@ def fit(strokes: list[RecordedStroke], names=DEFAULT_FIT, base: dict[str, Any] |
 
 
 def config_text(result: FitResult, run_dirs) -> str:
-    """The robot config ``--robot sim --robot-config`` accepts: the fitted values."""
+    """The robot config ``--robot sim --robot-config`` accepts: the fitted values
+    (``[params]``) and the build they were fitted on (``[geometry]``)."""
     h = result.held
     lines = ["# written by onearm sysid from " + ", ".join(str(d) for d in run_dirs),
              f"# {result.n_fit} strokes fitted, {result.n_held_out} held out "
@@ -457,6 +489,8 @@ def config_text(result: FitResult, run_dirs) -> str:
              f"RMS {h.rms['dheading_deg']:.3f} deg, worst {h.worst['dheading_deg'][0]:.3f} deg",
              "[params]"]
     lines += [f"{n} = {v!r}" for n, v in result.values.items()]
+    lines += ["", "# the build the strokes were made on, which the fit simulated", "[geometry]"]
+    lines += [f"{k} = {float(result.params[k])!r}" for k in GEOMETRY]
     return "\n".join(lines) + "\n"
 
 
