@@ -266,6 +266,13 @@ def test_reach_refuses_runs_made_on_another_robot_than_it_drives(tmp_path, capsy
     assert (f"--crawl {c}: made on --robot sim, and reach drives --robot pi --emulate: "
             "train a crawl run on this robot, or reach with --robot sim") in err
     assert not g.exists()
+    v = tmp_path / "v"
+    assert run(capsys, *SIM, "--max-generations", "1", "--variant", "3", "--out", str(v))[0] == 3
+    code, out, err = run(capsys, "reach", "--goal", "8", "0", "--crawl", str(v),
+                         "--out", str(g))
+    assert code == 2 and one_line(err) and out == "", err
+    assert err.rstrip().endswith(f"--crawl {v}: made on --robot sim --variant 3, and reach "
+                                 "drives --robot sim: train a crawl run on this robot"), err
     code, _, err = run(capsys, *reach, "--turn", str(c))  # a crawl run as the turn run
     assert code == 2 and one_line(err) and "--task turn" in err, err
     # made before runs recorded their robot: a warning, and the reach goes on

@@ -139,7 +139,8 @@ def train(config: RunConfig | None, run_dir: str | Path, *, resume: bool = False
     if it had been started with them (see :func:`_kept`).
 
     A sim run's config.json records the robot it was made on (its build and the values
-    its robot config set: :func:`onearm.robots.sim.params.robot_record`); a resume on
+    its robot config set: :func:`onearm.robots.sim.params.robot_record`; an emulated Pi
+    run's, the default build its devices run on); a resume on
     another robot is refused before anything is written. ``robot_config`` (with
     ``resume``, a sim run) names the robot config the run was made on, for a run that
     does not record it (made before records did) or whose file moved: it must give the
