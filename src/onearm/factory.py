@@ -105,7 +105,7 @@ def check_made_on(meta: dict[str, Any], run: RunConfig, config: RunConfig, what:
     run records (:func:`check_robot`, as ``--resume`` checks it). ``what`` names the run
     and how it is given, ``new`` the fix. For a run that records no simulated robot (made
     before runs did), the warning that it cannot be checked; else None."""
-    from onearm.robots.sim.params import DEFAULT_BUILD_CHANGED, RECORD_KEY
+    from onearm.robots.sim.params import DEFAULT_BUILD_CHANGED, RECORD_KEY, simulated
 
     made, drives = robot_named(run), robot_named(config)
     if made != drives:
@@ -113,7 +113,8 @@ def check_made_on(meta: dict[str, Any], run: RunConfig, config: RunConfig, what:
         raise BadInput(f"{what}: made on {made}, and {who} drives {drives}: {new}{other}")
     check_robot(meta, config, what, config.robot == "sim" and config.robot_config is not None,
                 new)
-    if not robot_meta(config) or RECORD_KEY in meta:
+    if RECORD_KEY in meta or simulated(config.robot, config.robot_config,
+                                       emulate=config.emulate) is None:
         return None
     build = (f"--robot-config {config.robot_config}" if config.robot == "sim"
              and config.robot_config is not None else "the default build")
