@@ -69,7 +69,7 @@ _PHYSICAL = {"robot": "sim", "hidden": 20, "lr": 0.03, "tolerance": 0.5,
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "target": {},
     "crawl": dict(_PHYSICAL, line_search=True, root_search=True),
-    "turn": dict(_PHYSICAL),
+    "turn": dict(_PHYSICAL, root_search=True),
 }
 #: A sweep runs every run to its end (the vectorized engine has no saturation stop):
 #: settings :mod:`onearm.studies` gives every run unless the sweep sets them.
@@ -278,13 +278,14 @@ class RunConfig:
     region there); on by default for crawl, ignored by other tasks."""
 
     root_search: bool = _field(None, flag="--root-search", parse=bool, example=True)
-    """Crawl with a fixed ``--distance``: search the stroke along lines from the home
-    stroke (both servos at mid-range) towards the servo box's upper edges, a 1-D root
-    find of the measured dx (regula falsi), the network fitted each generation to the
-    stroke it proposes; no exploration, no trust region; ``cannot_reach`` when no line
-    can make the request (see ``onearm.learner.strategies.root_search``). On by default
-    for crawl; ``--no-root-search`` gives the exploration (``--explore``) and the
-    gradient step with the trust region back."""
+    """Crawl with a fixed ``--distance``, turn with a ``--turn`` beyond its tolerance:
+    search the stroke along lines from the home stroke (both servos at mid-range) towards
+    the servo box's upper edges, a 1-D root find of the measured dx (crawl) or heading
+    change (turn) by regula falsi, the network fitted each generation to the stroke it
+    proposes; no exploration, no trust region; ``cannot_reach`` when no line can make the
+    request (see ``onearm.learner.strategies.root_search``). On by default for crawl and
+    turn; ``--no-root-search`` gives the exploration (``--explore``) and the gradient
+    step with the trust region back."""
 
     line_step: float = _field(0.1, flag="--line-step", parse=parse_number, example=0.1)
     """``--line-search``: the first step, network output units (fractions of each servo's

@@ -346,10 +346,15 @@ def strategies_for(config: RunConfig, task: Task,
 
 
 def root_searches(config: RunConfig) -> bool:
-    """Whether a run searches its stroke by the root search (``--root-search``, a crawl
-    with a fixed distance and a fixed input), instead of exploring and stepping."""
-    return bool(config.root_search and config.task == "crawl" and config.input_mode == "fixed"
-                and config.required_dx_cm is not None)
+    """Whether a run searches its stroke by the root search (``--root-search`` with a
+    fixed input: a crawl with a fixed distance, or a turn beyond its tolerance of no turn,
+    which strokes that barely move the robot make, below the search's lines), instead of
+    exploring and stepping."""
+    if not (config.root_search and config.input_mode == "fixed"):
+        return False
+    if config.task == "crawl":
+        return config.required_dx_cm is not None
+    return config.task == "turn" and abs(config.turn_deg) > config.tolerance
 
 
 def _start(config: RunConfig, parts: Parts, log: RunLog, state: dict[str, Any] | None,

@@ -1,14 +1,17 @@
-"""The root search of ``crawl --distance D`` (the default): a 1-D search of the measured
-dx along a line of strokes from the home stroke, the network fitted to each stroke it
-proposes, lines changed when one cannot make the request (too short, or turning more than
+"""The root search of ``crawl --distance D`` and ``turn --turn A`` (the default for both):
+a 1-D search of one measured quantity (the crawl's dx, the turn's heading change) along a
+line of strokes from the home stroke, the network fitted to each stroke it proposes, lines
+changed when one cannot make the request (too short, or, for the crawl, turning more than
 the heading tolerance), ``cannot_reach`` once none can.
 
 On the simulated robots a stroke's forward distance grows along any line from the home
 stroke (both servos at mid-range, where the tip stays in the air) towards the servo box's
 upper edges, and its heading change grows with it (about -0.5 deg per cm on the default
-build): the requested stroke is where the line crosses the dx = D contour, a root of
-``g(t) = dx(t) - D``. Strokes less than ``DEAD`` along a line barely move the robot, so
-``(DEAD, -D)`` stands for a short stroke not made, until a measured one replaces it.
+build, +0.5 on its mirror): the requested stroke is where the line crosses the contour of
+the request, a root of ``g(t) = q(t) - R`` with ``q`` the quantity (:class:`Quantity`)
+taken the request's way (``|A|`` and ``sign(A) * heading`` for a turn). Strokes less than
+``DEAD`` along a line barely move the robot, so ``(DEAD, -R)`` stands for a short stroke
+not made, until a measured one replaces it.
 """
 
 from __future__ import annotations
@@ -38,12 +41,33 @@ DEAD = 0.45
 #: The forward distance of a line's far end on a typical robot, cm: the first stroke from
 #: nothing is where a straight rise from ``DEAD`` to it would give the request.
 TYPICAL_FAR_CM = 8.5
+#: The same for the heading change, degrees (either way): the median of the first line's
+#: far end over the nominal default build and tuning robots 700000..700007 (2.6 to 5.4
+#: deg, one of them -1.1 past a cliff; 5.1 on the nominal robot, its mirror 5.2).
+TYPICAL_FAR_DEG = 4.8
 #: Strokes less than this apart along a line (fractions of it) count as one stroke made
 #: again: the secant needs two strokes farther apart than the IMU's noise.
 SAME = 0.01
 #: Strokes stay this far (network units) inside the servo box, where a sigmoid output is
 #: still reachable by :func:`fit_outputs` in a few steps.
 MARGIN = 0.002
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """What a root search roots on: component ``index`` of a reading (dx cm, heading
+    deg), and how much of it a typical robot makes at the first line's far end
+    (``typical_far``, the quantity's unit), which places the first stroke from nothing."""
+
+    name: str
+    index: int
+    typical_far: float
+
+
+#: The crawl's forward distance, cm.
+DX = Quantity("dx_cm", 0, TYPICAL_FAR_CM)
+#: The turn's heading change, degrees (counter-clockwise +).
+HEADING = Quantity("dheading_deg", 1, TYPICAL_FAR_DEG)
 
 
 def shoulder_share(far) -> float:
@@ -69,7 +93,8 @@ def line_far(start: np.ndarray, home: np.ndarray = np.asarray(HOME)) -> np.ndarr
 class RootState:
     """The root search's state: the lines (their far ends), the current one, the
     strokes measured on it ((t, dx cm, heading deg), repeats as further entries), the
-    far ends' measured dx, and the stroke proposed (t)."""
+    far ends' measured quantity (``far_dx``: the mean ``q`` of :class:`RootSearch`, the
+    request's way; the crawl's dx, cm), and the stroke proposed (t)."""
 
     lines: list[list[float]]
     line: int = 0
@@ -95,24 +120,30 @@ class RootSearch:
     of each servo's range), :meth:`measured` takes its reading(s) and chooses the next;
     ``None`` from :meth:`measured` means no line can make the request.
 
+    The request is ``required`` of the ``quantity`` (cm for :data:`DX`, degrees for
+    :data:`HEADING`), within ``tol``; ``bound_tol`` bounds the other component (the
+    crawl's heading, degrees; None: it is free, as the turn's dx). Readings are taken the
+    request's way: ``q = sign(required) * reading[quantity.index]``, ``R = |required|``.
+
     On a line ``u(t) = home + t (far - home)``, t in [0, 1], the next t is a false-position
-    (regula falsi) step on the mean measured ``g = dx - D`` of each stroke once strokes on
+    (regula falsi) step on the mean measured ``g = q - R`` of each stroke once strokes on
     both sides of the request are known, moved a tenth of the bracket off a t already
-    measured, else a secant through the two nearest ones (``(DEAD, -D)`` standing for an
+    measured, else a secant through the two nearest ones (``(DEAD, -R)`` standing for an
     unmade short stroke), clipped to the line. A line is given up when its far end is
     measured short of the request (it is the most the line gives; after the last line,
-    the longest far end measured short is made once more before the search gives up), or
-    when a stroke within the
-    distance's tolerance turns more than ``LIMIT_CENTRE`` of the heading tolerance (a
-    confirmed stroke's mean heading must be within it: the next line of a smaller
-    shoulder share, which turns less per cm); the next line starts at the same t."""
+    the longest far end measured short is made once more before the search gives up), or,
+    with a bound, when a stroke within the request's tolerance has the other component
+    beyond ``LIMIT_CENTRE`` of ``bound_tol`` (a confirmed stroke's mean must be within
+    it: the next line of a smaller shoulder share, which turns less per cm); the next line
+    starts at the same t."""
 
-    def __init__(self, required_cm: float, tol_cm: float, heading_tol_deg: float,
-                 start: np.ndarray | None = None):
-        self.D, self.tol, self.htol = float(required_cm), float(tol_cm), float(heading_tol_deg)
+    def __init__(self, required: float, tol: float, bound_tol: float | None,
+                 start: np.ndarray | None = None, quantity: Quantity = DX):
+        self.quantity = quantity
+        self.ask(required, tol, bound_tol)
         lines = [list(map(float, f)) for f in FAR_ENDS]
         if start is None:
-            t = DEAD + (1 - DEAD) * min(1.0, self.D / TYPICAL_FAR_CM)
+            t = DEAD + (1 - DEAD) * min(1.0, self.D / quantity.typical_far)
         else:  # the line through the given first stroke, then the default ones
             far = line_far(np.asarray(start, dtype=float))
             lines = [far.tolist()] + lines
@@ -120,12 +151,28 @@ class RootSearch:
                       max(np.linalg.norm(far - np.asarray(HOME)), 1e-9))
         self.s = RootState(lines, 0, [], [None] * len(lines), False, float(t))
 
+    def ask(self, required: float, tol: float, bound_tol: float | None) -> None:
+        """The request (see the class): ``R = |required|``, its sign, the tolerances."""
+        self.sign = -1.0 if required < 0 else 1.0
+        self.D, self.tol = abs(float(required)), float(tol)
+        self.htol = None if bound_tol is None else float(bound_tol)
+
+    def _q(self, reading) -> float:
+        """A reading's (dx, heading) quantity, the request's way."""
+        return self.sign * float(reading[self.quantity.index])
+
+    def _bounded(self, reading) -> float:
+        """A reading's other component, the one ``bound_tol`` bounds."""
+        return float(reading[1 - self.quantity.index])
+
     def aimed(self, dx_cm: float, dheading_deg: float) -> bool:
-        """Whether a reading is within the confirmation's bounds on both components
-        (``TARGET_CENTRE`` of the distance's tolerance, ``LIMIT_CENTRE`` of the heading's),
+        """Whether a reading is within the confirmation's bounds (``TARGET_CENTRE`` of
+        the request's tolerance, and ``LIMIT_CENTRE`` of the bound's if there is one),
         where the mean of a confirmed stroke's readings must be."""
-        return bool(abs(dx_cm - self.D) <= TARGET_CENTRE * self.tol
-                    and abs(dheading_deg) <= LIMIT_CENTRE * self.htol)
+        r = (dx_cm, dheading_deg)
+        return bool(abs(self._q(r) - self.D) <= TARGET_CENTRE * self.tol
+                    and (self.htol is None
+                         or abs(self._bounded(r)) <= LIMIT_CENTRE * self.htol))
 
     def stroke(self, t: float | None = None) -> np.ndarray:
         """The stroke at ``t`` (default: the one proposed) on the current line."""
@@ -134,16 +181,17 @@ class RootSearch:
         return np.clip(home + t * (far - home), MARGIN, 1 - MARGIN)
 
     def _curve(self) -> list[tuple[float, float, float]]:
-        """The current line's strokes: (t, mean g, mean heading), strokes less than
-        ``SAME`` apart along the line taken as one."""
+        """The current line's strokes: (t, mean g, mean bounded component), strokes less
+        than ``SAME`` apart along the line taken as one."""
         groups: list[list[list[float]]] = []
         for p in sorted(self.s.points):
             if groups and p[0] - groups[-1][0][0] < SAME:
                 groups[-1].append(p)
             else:
                 groups.append([p])
-        return [(float(np.mean([p[0] for p in g])), float(np.mean([p[1] for p in g])) - self.D,
-                 float(np.mean([p[2] for p in g]))) for g in groups]
+        return [(float(np.mean([p[0] for p in g])),
+                 float(np.mean([self._q(p[1:]) for p in g])) - self.D,
+                 float(np.mean([self._bounded(p[1:]) for p in g]))) for g in groups]
 
     def measured(self, readings: list[tuple[float, float]]) -> np.ndarray | None:
         """The measured (dx cm, heading deg) of the stroke proposed (and its repeats):
@@ -154,15 +202,16 @@ class RootSearch:
             return self.stroke()
         for dx, dh in ok:
             self.s.points.append([t, float(dx), float(dh)])
-        dx = float(np.mean([d for d, _ in ok]))
-        dh = float(np.mean([h for _, h in ok]))
+        q = float(np.mean([self._q(r) for r in ok]))
+        other = float(np.mean([self._bounded(r) for r in ok]))
         if t >= 1 - 1e-9:
-            self.s.far_dx[self.s.line] = dx
-        if abs(dx - self.D) <= self.tol and abs(dh) > LIMIT_CENTRE * self.htol:
+            self.s.far_dx[self.s.line] = q
+        if (self.htol is not None and abs(q - self.D) <= self.tol
+                and abs(other) > LIMIT_CENTRE * self.htol):
             # this line turns too much at this distance for a confirmed stroke: one
             # that turns less per cm
             return self._next_line(turns_less=True)
-        if t >= 1 - 1e-9 and dx < self.D - TARGET_CENTRE * self.tol:
+        if t >= 1 - 1e-9 and q < self.D - TARGET_CENTRE * self.tol:
             return self._next_line()  # the most this line gives is short of a confirmed stroke
         self.s.t = self._next_t()
         return self.stroke()
@@ -229,17 +278,29 @@ class RootSearch:
         return t
 
 
+def request_of(task) -> tuple[Quantity, float, float, float | None]:
+    """What a root search of ``task`` roots on, and its request: (quantity, required,
+    tolerance, bound's tolerance or None). A crawl with a required distance: dx, cm,
+    its heading bounded; a turn: the heading change, degrees, its dx free."""
+    if task.name == "crawl":
+        return DX, float(task.required), float(task.tol), float(task.htol)
+    if task.name == "turn":
+        return HEADING, float(task.turn), float(task.tol), None
+    raise ValueError(f"the root search has no quantity for task {task.name!r}")
+
+
 class RootSearchStrategy(Strategy):
-    """``--root-search`` (crawl with a fixed ``--distance``; the default): the stroke of
-    each generation is the network's output, fitted by backpropagation
-    (:func:`fit_outputs`) to the stroke the :class:`RootSearch` proposes from the measured
-    strokes; the optimizer makes no step. A network given by ``--init-network`` (the
-    simulator's prior) makes the first stroke, and the first line runs through it; from
-    nothing, the first stroke is the first line's guess for the request. When no line can
-    make the request the run ends ``cannot_reach``. With ``confirming`` (``--confirm N``,
-    N > 0) a stroke within tolerance ends the search only if its reading is aimed (see
-    :meth:`RootSearch.aimed`), since only such a stroke can pass the confirmation; with
-    ``--confirm 0`` the task's tolerance alone ends it."""
+    """``--root-search`` (crawl with a fixed ``--distance``, turn with a ``--turn``
+    beyond its tolerance; the default for both): the stroke of each generation is the
+    network's output, fitted by backpropagation (:func:`fit_outputs`) to the stroke the
+    :class:`RootSearch` proposes from the measured strokes; the optimizer makes no step.
+    The task gives the quantity the search roots on (:func:`request_of`). A network
+    given by ``--init-network`` (the simulator's prior) makes the first stroke, and the
+    first line runs through it; from nothing, the first stroke is the first line's guess
+    for the request. When no line can make the request the run ends ``cannot_reach``.
+    With ``confirming`` (``--confirm N``, N > 0) a stroke within tolerance ends the search
+    only if its reading is aimed (see :meth:`RootSearch.aimed`), since only such a stroke
+    can pass the confirmation; with ``--confirm 0`` the task's tolerance alone ends it."""
 
     key = "root"
     State = RootState
@@ -252,12 +313,12 @@ class RootSearchStrategy(Strategy):
 
     def start(self, run: Run, fresh: bool) -> None:
         start = run.net.forward(run.x) if self.from_network else None
-        task = run.task  # a Crawl with a required distance (see loop.root_searches)
+        quantity, required, tol, bound = request_of(run.task)  # see loop.root_searches
         if self.search is None:
-            self.search = RootSearch(task.required, task.tol, task.htol, start=start)
+            self.search = RootSearch(required, tol, bound, start=start, quantity=quantity)
         else:  # restored: its state from the records, its request the task's
-            self.search.D, self.search.tol = float(task.required), float(task.tol)
-            self.search.htol = float(task.htol)
+            self.search.quantity = quantity
+            self.search.ask(required, tol, bound)
         if fresh and start is None:
             fit_outputs(run.net, run.x, self.search.stroke())
 
