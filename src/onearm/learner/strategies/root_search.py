@@ -35,15 +35,21 @@ HOME = (0.5, 0.5)
 #: 9 cm, -0.43 on the second (more elbow, 2.5 to 5.4 cm), -0.7 on the third (shoulder
 #: first, long and smooth), -0.6 on the box's diagonal (a cliff near its corner on some).
 FAR_ENDS = ((0.85, 1.0), (0.7, 1.0), (1.0, 0.7), (1.0, 1.0))
+#: The turn's lines, the diagonal first: at a heading change of 4 deg it turns the robot
+#: more per cm than the first crawl line (0.72 deg/cm against 0.60 on the nominal default
+#: build, 0.61-0.63 against 0.53-0.55 on variants 1 and 3), whose strokes the crawl makes
+#: (0.57 deg/cm at 4 cm): ``onearm reach`` steers by the difference of the two.
+TURN_FAR_ENDS = ((1.0, 1.0), (0.85, 1.0), (1.0, 0.7), (0.7, 1.0))
 #: Fraction of a line from home below which a stroke barely moves the robot (the tuning
 #: robots' landscape: dx < 0.3 cm there on every line of ``FAR_ENDS``).
 DEAD = 0.45
 #: The forward distance of a line's far end on a typical robot, cm: the first stroke from
 #: nothing is where a straight rise from ``DEAD`` to it would give the request.
 TYPICAL_FAR_CM = 8.5
-#: The same for the heading change, degrees (either way): the median of the first line's
-#: far end over the nominal default build and tuning robots 700000..700007 (2.6 to 5.4
-#: deg, one of them -1.1 past a cliff; 5.1 on the nominal robot, its mirror 5.2).
+#: The same for the heading change on the turn's first line (``TURN_FAR_ENDS``), degrees
+#: (either way): the median over the nominal default build (4.9; its mirror 5.0) and
+#: tuning robots 700000..700007 (3.6 to 6.5 deg, one of them turned back to +5.4 past a
+#: cliff near the corner, left out).
 TYPICAL_FAR_DEG = 4.8
 #: Strokes less than this apart along a line (fractions of it) count as one stroke made
 #: again: the secant needs two strokes farther apart than the IMU's noise.
@@ -56,18 +62,20 @@ MARGIN = 0.002
 @dataclass(frozen=True)
 class Quantity:
     """What a root search roots on: component ``index`` of a reading (dx cm, heading
-    deg), and how much of it a typical robot makes at the first line's far end
-    (``typical_far``, the quantity's unit), which places the first stroke from nothing."""
+    deg), the far ends of the lines it tries, in order (fractions of each servo's range),
+    and how much of it a typical robot makes at the first one (``typical_far``, the
+    quantity's unit), which places the first stroke from nothing."""
 
     name: str
     index: int
+    far_ends: tuple[tuple[float, float], ...]
     typical_far: float
 
 
 #: The crawl's forward distance, cm.
-DX = Quantity("dx_cm", 0, TYPICAL_FAR_CM)
+DX = Quantity("dx_cm", 0, FAR_ENDS, TYPICAL_FAR_CM)
 #: The turn's heading change, degrees (counter-clockwise +).
-HEADING = Quantity("dheading_deg", 1, TYPICAL_FAR_DEG)
+HEADING = Quantity("dheading_deg", 1, TURN_FAR_ENDS, TYPICAL_FAR_DEG)
 
 
 def shoulder_share(far) -> float:
@@ -77,12 +85,14 @@ def shoulder_share(far) -> float:
     return float(d[0] / max(float(d.sum()), 1e-9))
 
 
-def line_far(start: np.ndarray, home: np.ndarray = np.asarray(HOME)) -> np.ndarray:
+def line_far(start: np.ndarray, home: np.ndarray = np.asarray(HOME),
+             at_home=FAR_ENDS[0]) -> np.ndarray:
     """Where the ray from ``home`` through ``start`` leaves the box (less ``MARGIN``):
-    the far end of the line through a given first stroke."""
+    the far end of the line through a given first stroke (``at_home`` for a stroke at
+    home, which gives no direction)."""
     d = np.asarray(start, dtype=float) - home
     if np.max(np.abs(d)) < 1e-6:
-        return np.asarray(FAR_ENDS[0])
+        return np.asarray(at_home)
     hi = np.where(d > 0, (1 - MARGIN - home) / np.where(d > 0, d, 1), np.inf)
     lo = np.where(d < 0, (MARGIN - home) / np.where(d < 0, d, 1), np.inf)
     s = float(np.min(np.minimum(hi, lo)))
@@ -141,11 +151,11 @@ class RootSearch:
                  start: np.ndarray | None = None, quantity: Quantity = DX):
         self.quantity = quantity
         self.ask(required, tol, bound_tol)
-        lines = [list(map(float, f)) for f in FAR_ENDS]
+        lines = [list(map(float, f)) for f in quantity.far_ends]
         if start is None:
             t = DEAD + (1 - DEAD) * min(1.0, self.D / quantity.typical_far)
         else:  # the line through the given first stroke, then the default ones
-            far = line_far(np.asarray(start, dtype=float))
+            far = line_far(np.asarray(start, dtype=float), at_home=quantity.far_ends[0])
             lines = [far.tolist()] + lines
             t = float(np.linalg.norm(np.asarray(start) - HOME) /
                       max(np.linalg.norm(far - np.asarray(HOME)), 1e-9))
