@@ -74,7 +74,6 @@ def test_real_pi_without_i2c_is_a_one_line_hardware_error(tmp_path, capsys):
 
 
 @sim
-@pytest.mark.slow  # ~160 strokes until it gives up
 @pytest.mark.parametrize("build, turn, fix", [
     # the default build turns clockwise only (its arm's plane 15 deg to the right): a
     # counter-clockwise turn is its mirror's, yawed_left
@@ -90,10 +89,23 @@ def test_a_turn_the_robot_cannot_make_is_told_so(tmp_path, capsys, build, turn, 
     reason = [line for line in out.splitlines() if line.startswith("all records kept in")]
     assert len(reason) == 1 and fix in reason[0], out  # one line, naming the build that can
     result = __import__("json").loads((tmp_path / "t" / "result.json").read_text())
-    assert result["status"] == "cannot_reach" and result["generations"] < 200
-    assert abs(result["best_stroke"]["dheading_deg"]) < 1.0
+    # the root search: each line's far end, then the best of them again (the old learner
+    # took 159 strokes on the default build)
+    assert result["status"] == "cannot_reach" and result["trials"] <= 8
+    assert abs(float(turn) - result["best_stroke"]["dheading_deg"]) > 2.0
     last = __import__("json").loads((tmp_path / "t" / "network.json").read_text())
     assert last["converged"] is False  # the last network, marked as not trained
+
+
+@sim
+@pytest.mark.slow  # ~160 strokes until it gives up
+def test_the_exploration_learner_tells_a_turn_it_cannot_make_too(tmp_path, capsys):
+    code, out, err = run(capsys, "train", "--task", "turn", "--turn", "4", "--no-root-search",
+                         "--quiet", "--out", str(tmp_path / "t"))
+    assert code == 3 and "--robot-config yawed_left" in out.splitlines()[-1]
+    result = __import__("json").loads((tmp_path / "t" / "result.json").read_text())
+    assert result["status"] == "cannot_reach" and 18 < result["trials"]
+    assert result["generations"] < 200 and abs(result["best_stroke"]["dheading_deg"]) < 1.0
 
 
 @sim
@@ -105,9 +117,22 @@ def test_turn_on_a_robot_that_can_turn_converges(tmp_path, capsys, build, turn):
     code, out, err = run(capsys, "train", "--task", "turn", *(["--turn", turn] if turn else []),
                          *build, "--quiet", "--out", str(tmp_path / "t"))
     assert code == 0, out + err
-    last = read_rows(tmp_path / "t")[-1]
+    rows = read_rows(tmp_path / "t")
     want = float(turn) if turn else -4.0
-    assert abs(float(last["true_dheading_deg"]) - want) < 1.0  # in truth, not only measured
+    assert abs(float(rows[-1]["true_dheading_deg"]) - want) < 0.5  # in truth, not only measured
+    # the root search: 6 strokes, confirmations included (the exploration learner's 16 + 2
+    # exploration strokes alone are more; it converged in 26 and 25)
+    assert int(rows[-1]["trials"]) <= 8 and int(rows[0]["trials"]) == 1
+
+
+@sim
+def test_no_root_search_gives_the_turn_the_exploration_learner_back(tmp_path, capsys):
+    code, out, err = run(capsys, "train", "--task", "turn", "--no-root-search", "--quiet",
+                         "--out", str(tmp_path / "t"))
+    assert code == 0, out + err
+    rows = read_rows(tmp_path / "t")
+    assert int(rows[0]["trials"]) >= 16 + 2 + 1  # the exploration before generation 1
+    assert abs(float(rows[-1]["true_dheading_deg"]) + 4.0) < 0.5
 
 
 @sim

@@ -6,12 +6,14 @@ from clitools import one_line, run
 
 
 # -- goals beyond the robot ------------------------------------------------------------------
-# (a crawl's exploration and its goal check are --no-root-search's: the root search
-# ends such a run cannot_reach, tests/learner/test_generation.py)
+# (the exploration and its goal check are --no-root-search's: the root search ends such a
+# run cannot_reach, tests/learner/test_generation.py, tests/cli/test_cli_robots.py)
 @pytest.mark.parametrize("goal, fragment", [(["--task", "crawl", "--distance", "100",
                                               "--no-root-search"], "--distance 100"),
-                                            (["--task", "turn", "--turn", "500"], "--turn 500"),
-                                            (["--task", "turn", "--turn", "60"], "--turn 60")])
+                                            (["--task", "turn", "--turn", "500",
+                                              "--no-root-search"], "--turn 500"),
+                                            (["--task", "turn", "--turn", "60",
+                                              "--no-root-search"], "--turn 60")])
 def test_a_goal_beyond_what_exploration_measured_is_refused(tmp_path, capsys, monkeypatch, goal,
                                                             fragment):
     pytest.importorskip("mujoco")
@@ -30,7 +32,7 @@ def test_the_refusal_says_what_the_robot_did_and_what_to_ask_for(tmp_path, capsy
     assert code == 2 and one_line(err) and "between 0 and" not in err
     assert "moved at most" in err and "cm forward" in err and "--distance max" in err
     code, _, err = run(capsys, "train", "--robot", "sim", "--task", "turn", "--turn", "500",
-                       "--quiet", "--out", str(tmp_path / "t"))
+                       "--no-root-search", "--quiet", "--out", str(tmp_path / "t"))
     # the robot turns clockwise only: the fix is a turn that way, not "between 0 and 45"
     assert code == 2 and one_line(err) and "between 0 and" not in err
     assert "counter-clockwise (+)" in err and "clockwise (-)" in err and "negative --turn" in err

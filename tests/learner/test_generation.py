@@ -102,3 +102,29 @@ def test_distance_max_stops_after_patience_generations_without_improvement(tmp_p
     assert recent - before < 0.5 and dx[-1] >= recent - 0.5  # the patience rule held
     assert not any(json.loads(line)["converged"] for line in
                    (tmp_path / "r" / "networks.jsonl").read_text().splitlines()[:-1])
+
+
+def test_a_turn_is_searched_by_the_root_search_unless_told_not_to():
+    from onearm.learner.loop import strategies_for
+    from onearm.learner.strategies.confirm import Confirmation
+    from onearm.learner.strategies.explore import Exploration
+    from onearm.learner.strategies.goal import GoalCheck
+    from onearm.learner.strategies.root_search import RootSearchStrategy
+    from onearm.learner.strategies.trust_region import TrustRegionStrategy
+    from onearm.tasks.physical import Turn
+
+    def kinds(**kw):
+        cfg = RunConfig.from_dict({"task": "turn", **kw})
+        return [type(s) for s in strategies_for(cfg, Turn(cfg.turn_deg, cfg.tolerance))]
+
+    new = kinds()
+    assert RootSearchStrategy in new and Confirmation in new
+    assert not {Exploration, GoalCheck, TrustRegionStrategy} & set(new)
+    old = kinds(root_search=False)  # --no-root-search: the exploration learner
+    assert {Exploration, GoalCheck, TrustRegionStrategy, Confirmation} <= set(old)
+    assert RootSearchStrategy not in old
+    # a turn within its tolerance of none: strokes that barely move, below the lines
+    assert RootSearchStrategy not in kinds(turn_deg=0.0)
+    # the paper's learner: no exploration, no trust region, no root search
+    paper = kinds(root_search=False, explore_strokes=0, trust_region=False)
+    assert not {RootSearchStrategy, Exploration, TrustRegionStrategy} & set(paper)

@@ -158,9 +158,11 @@ def test_crawl_as_far_as_possible_climbs_to_the_peak(tmp_path):
 
 
 def test_turn_task(tmp_path):
+    # the gradient learner (--no-root-search): this robot's heading does not grow along
+    # lines from the home stroke, the root search's premise
     robot = AnalyticRobot(noise=0.02)
     task = Turn(-1.5, 0.2)
-    res = train(crawl_config(task="turn", explore_strokes=0), tmp_path / "r",
+    res = train(crawl_config(task="turn", explore_strokes=0, root_search=False), tmp_path / "r",
                 parts=(AMAP, robot, task))
     assert res.status == "converged"
     assert abs(res.error[0]) <= 0.2

@@ -1,6 +1,7 @@
-"""The root search of ``crawl --distance D``: lines from the home stroke, a regula falsi
-on the measured dx, the heading held within the confirmation's bound, and
-``cannot_reach`` once no line can make the request."""
+"""The root search of ``crawl --distance D`` and ``turn --turn A``: lines from the home
+stroke, a regula falsi on the measured dx (the crawl's heading held within the
+confirmation's bound) or heading change (the turn's dx free), and ``cannot_reach`` once
+no line can make the request."""
 
 import math
 
@@ -10,15 +11,19 @@ import pytest
 from onearm.learner.strategies.base import Generation
 from onearm.learner.strategies.root_search import (
     DEAD,
+    DX,
     FAR_ENDS,
+    HEADING,
     HOME,
+    TURN_FAR_ENDS,
     RootSearch,
     RootSearchStrategy,
     line_far,
+    request_of,
     shoulder_share,
 )
 from onearm.robots.base import Outcome
-from onearm.tasks.physical import LIMIT_CENTRE, TARGET_CENTRE, Crawl
+from onearm.tasks.physical import LIMIT_CENTRE, TARGET_CENTRE, Crawl, Turn
 
 
 def ramp(u, reach=8.0, turn=0.5):
@@ -184,3 +189,78 @@ def test_without_confirmation_the_tolerance_alone_ends_the_search(make_run):
     gen = Generation(1, run.x, {}, outcome=near, converged=True)
     strategy.judge(run, gen)
     assert gen.converged is True
+
+
+# -- the turn: the same search on the heading change ---------------------------------------
+def turning(u, way=-1.0, per_cm=0.6, reach=9.0):
+    """A robot that turns ``way`` (-1: clockwise, the default build) by ``per_cm`` deg per
+    cm of :func:`ramp`'s dx, the same on every line."""
+    dx, _ = ramp(u, reach)
+    return dx, way * per_cm * dx
+
+
+@pytest.mark.parametrize("way", [-1.0, 1.0])  # the default build and its mirror
+@pytest.mark.parametrize("want", [2.0, 4.0])
+def test_a_turn_is_held_in_a_few_strokes_along_the_turns_first_line(way, want):
+    search = RootSearch(way * want, 0.5, None, quantity=HEADING)
+    made, u = search_on(lambda u: turning(u, way), search)
+    assert u is not None and abs(turning(u, way)[1] - way * want) <= TARGET_CENTRE * 0.5
+    assert len(made) <= 4
+    for v, _, _ in made:  # every stroke on the line from home to the diagonal's corner
+        d = (np.asarray(v) - HOME) / (np.asarray(TURN_FAR_ENDS[0]) - HOME)
+        assert d[0] == pytest.approx(d[1])
+
+
+def test_the_turns_dx_is_free_however_far_the_stroke_goes():
+    # a turn of 4 deg on a robot turning 0.3 deg per cm: a 13 cm stroke, aimed
+    search = RootSearch(-4.0, 0.5, None, quantity=HEADING)
+    assert search.aimed(13.3, -4.0) and not search.aimed(1.0, -4.4)
+    made, u = search_on(lambda u: turning(u, per_cm=0.3, reach=14.0), search)
+    assert u is not None and turning(u, per_cm=0.3, reach=14.0)[0] > 10
+
+
+def test_a_turn_the_robot_turns_the_other_way_ends_after_each_far_end_and_the_best_again():
+    # the default build asked to turn counter-clockwise: every stroke turns it clockwise
+    def robot(u):  # more shoulder turns more per cm
+        return ramp(u, 9.0, turn=0.6)
+
+    search = RootSearch(4.0, 0.5, None, quantity=HEADING)
+    made, u = search_on(robot, search)
+    assert u is None and len(made) <= len(TURN_FAR_ENDS) + 2
+    fars = [tuple(np.round(v, 3)) for v, _, _ in made]
+    ends = [tuple(np.clip(f, 0.002, 0.998)) for f in TURN_FAR_ENDS]
+    assert set(ends) <= set(fars)
+    # made once more: the far end that turned least the wrong way (the closest to +4)
+    assert fars[-1] == max(ends, key=lambda f: robot(f)[1]) == (0.7, 0.998)
+
+
+def test_the_task_gives_the_quantity_and_the_bound():
+    assert request_of(Crawl(4.0, 0.5, 5.0)) == (DX, 4.0, 0.5, 5.0)
+    assert request_of(Turn(-4.0, 0.5)) == (HEADING, -4.0, 0.5, None)
+    assert DX.far_ends == FAR_ENDS and HEADING.far_ends == TURN_FAR_ENDS
+    with pytest.raises(ValueError, match="target"):
+        request_of(type("T", (), {"name": "target"})())
+
+
+def test_the_turns_first_stroke_is_its_lines_guess_for_the_request():
+    s = RootSearch(-4.0, 0.5, None, quantity=HEADING)
+    assert s.s.lines == [list(f) for f in TURN_FAR_ENDS] and DEAD < s.s.t < 1
+    assert s.sign == -1.0 and s.D == 4.0  # taken the request's way
+    assert np.allclose(line_far(np.asarray(HOME), at_home=TURN_FAR_ENDS[0]), TURN_FAR_ENDS[0])
+
+
+def test_the_strategy_roots_a_turn_task_on_its_heading(make_run):
+    task = Turn(-4.0, 0.5)
+    strategy = RootSearchStrategy(from_network=False)
+    run = make_run(task, strategies=[strategy])
+    strategy.start(run, True)
+    assert strategy.search.quantity is HEADING and strategy.search.htol is None
+    assert np.allclose(run.net.forward(run.x), strategy.search.stroke(), atol=1e-4)
+    far = Outcome(np.zeros(2), dx_cm=12.0, dy_cm=0.0, dheading_deg=-4.1)
+    gen = Generation(1, run.x, {}, outcome=far, converged=True)
+    strategy.judge(run, gen)
+    assert gen.converged is True  # its dx is free: confirmed
+    restored = RootSearchStrategy(from_network=False)
+    restored.restore(strategy.state())
+    restored.start(run, False)  # resumed: the request and quantity the task's
+    assert restored.search.quantity is HEADING and restored.search.D == 4.0
