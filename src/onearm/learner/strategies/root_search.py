@@ -38,7 +38,7 @@ FAR_ENDS = ((0.85, 1.0), (0.7, 1.0), (1.0, 0.7), (1.0, 1.0))
 #: The turn's lines, the diagonal first: at a heading change of 4 deg it turns the robot
 #: more per cm than the first crawl line (0.72 deg/cm against 0.60 on the nominal default
 #: build, 0.61-0.63 against 0.53-0.55 on variants 1 and 3), whose strokes the crawl makes
-#: (0.57 deg/cm at 4 cm): ``onearm reach`` steers by the difference of the two.
+#: (0.56 deg/cm at 4 cm): ``onearm reach`` steers by the difference of the two.
 TURN_FAR_ENDS = ((1.0, 1.0), (0.85, 1.0), (1.0, 0.7), (0.7, 1.0))
 #: Fraction of a line from home below which a stroke barely moves the robot (the tuning
 #: robots' landscape: dx < 0.3 cm there on every line of ``FAR_ENDS``).
