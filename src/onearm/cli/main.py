@@ -241,8 +241,10 @@ def _print_result(result) -> int:
         print(f"this robot cannot make the requested stroke: after {gens} ({result.trials} "
               f"strokes) its best measured stroke was dx {num(b.get('dx_cm'))} cm, heading "
               f"{num(b.get('dheading_deg'))} deg ({at})")
-        hint = _build_hint(result.run_dir) or ("ask for less (--distance, --turn) or a "
-                                               "larger --tolerance")
+        hint = _build_hint(result.run_dir) or (
+            f"{result.why}: ask for another stroke (--distance, --turn) or a larger "
+            "--tolerance" if result.why else
+            "ask for less (--distance, --turn) or a larger --tolerance")
         print(f"all records kept in {result.run_dir}; {hint}")
         return 3
     print(f"not converged after {gens}: {cols}; error {errs}")

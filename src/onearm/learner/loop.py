@@ -112,6 +112,9 @@ class Result:
     best: dict[str, Any] | None = None
     """Physical tasks: the best measured stroke of the run (angles_deg, dx_cm, dy_cm,
     dheading_deg)."""
+    why: str = ""
+    """``cannot_reach``: the learner's reason, when it has one beyond the best stroke
+    (the root search: a line whose quantity jumps across the request)."""
 
     def to_dict(self) -> dict[str, Any]:
         d = {"status": self.status, "converged": self.status == "converged",
@@ -120,6 +123,8 @@ class Result:
              "network": "network.json", "onearm_version": __version__}
         if self.best is not None:
             d["best_stroke"] = _json_best(self.best)
+        if self.why:
+            d["why"] = self.why
         return d
 
 
@@ -178,7 +183,7 @@ def _resume(run_dir: Path, progress: Progress | None, parts: Parts | None,
         r = info.result
         return Result(r["status"], r["generations"], r["trials"], r["error"],
                       r["angles_deg"], run_dir, reason=r.get("reason", ""),
-                      best=r.get("best_stroke"))
+                      best=r.get("best_stroke"), why=r.get("why", ""))
     with log:
         if robot_config is not None:  # checked: the run's robot, now saved by this name
             log.save_config(info.config, robot_meta(info.config))
@@ -440,6 +445,8 @@ def _record(run: Run, gen: Generation, t0: float) -> tuple[dict[str, Any], dict[
               "strokes": [{"kind": k, "angles_deg": [float(a) for a in o.angles_deg],
                            "trace": o.trace} for k, o in run.strokes if o.trace is not None],
               "measured": list(run.measured), "after": state.to_record()}
+    if gen.why:
+        record["why"] = gen.why
     return row, record
 
 
@@ -468,7 +475,8 @@ def _finish(log: RunLog, record: dict[str, Any], status: str, reason: str) -> Re
     log.save_trained(json.dumps({**net.to_dict(), "converged": converged,
                                  "generation": record["generation"]}, indent=1) + "\n")
     result = Result(status, record["generation"], record["after"]["trials"], record["error"],
-                    record["angles_deg"], log.folder, net, reason, record.get("best_stroke"))
+                    record["angles_deg"], log.folder, net, reason, record.get("best_stroke"),
+                    record.get("why", ""))
     log.write_result(result.to_dict())
     return result
 

@@ -36,6 +36,8 @@ class Generation:
     converged: bool = False
     cannot_reach: bool = False
     """The robot cannot make the request: the run ends (see ``best_stroke``)."""
+    why: str = ""
+    """With ``cannot_reach``, a strategy's reason beyond the best stroke, if it has one."""
 
 
 @dataclass

@@ -12,6 +12,19 @@ the request, a root of ``g(t) = q(t) - R`` with ``q`` the quantity (:class:`Quan
 taken the request's way (``|A|`` and ``sign(A) * heading`` for a turn). Strokes less than
 ``DEAD`` along a line barely move the robot, so ``(DEAD, -R)`` stands for a short stroke
 not made, until a measured one replaces it.
+
+Every run of the search ends. A line is given up when its far end is short of the
+request, when it turns too much at the request (the crawl), when its quantity jumps across
+the request (a stroke short and one long of it, each by more than ``TARGET_CENTRE`` of
+the tolerance, less than ``SAME`` apart along the line: the tip sticks, then slips, so no
+stroke of the line is within tolerance), or after ``LINE_STROKES`` strokes on it, measured
+or not, confirmation repeats included (the readings scatter too much to confirm one, or a
+stroke's repeats fail it over and over). The search makes at most ``LINE_STROKES`` strokes
+on a line plus the last generation's, which a confirmation of ``n`` repeats makes up to
+``1 + 2 n`` strokes long; with L lines and the longest far end made once more after them,
+a run of the search makes at most ``(L + 1) (LINE_STROKES + 2 n)`` strokes:
+``5 x 16 = 80`` with the default four lines and ``--confirm 2`` (``96`` with
+``--init-network``'s extra line), then ends converged or ``cannot_reach``.
 """
 
 from __future__ import annotations
@@ -54,6 +67,11 @@ TYPICAL_FAR_DEG = 4.8
 #: Strokes less than this apart along a line (fractions of it) count as one stroke made
 #: again: the secant needs two strokes farther apart than the IMU's noise.
 SAME = 0.01
+#: Strokes made on one line (search strokes and confirmation repeats, measured or not)
+#: after which the line is given up: the tuning robots' and variants 1-10's runs hold
+#: their stroke within 7 strokes of a line (at most 4 readings on it before the stroke
+#: that converged), so the bound only stops a line that cannot be confirmed.
+LINE_STROKES = 12
 #: Strokes stay this far (network units) inside the servo box, where a sigmoid output is
 #: still reachable by :func:`fit_outputs` in a few steps.
 MARGIN = 0.002
@@ -64,18 +82,22 @@ class Quantity:
     """What a root search roots on: component ``index`` of a reading (dx cm, heading
     deg), the far ends of the lines it tries, in order (fractions of each servo's range),
     and how much of it a typical robot makes at the first one (``typical_far``, the
-    quantity's unit), which places the first stroke from nothing."""
+    quantity's unit), which places the first stroke from nothing; ``label`` and ``unit``
+    name it in the reason a run gives up."""
 
     name: str
     index: int
     far_ends: tuple[tuple[float, float], ...]
     typical_far: float
+    label: str
+    unit: str
 
 
 #: The crawl's forward distance, cm.
-DX = Quantity("dx_cm", 0, FAR_ENDS, TYPICAL_FAR_CM)
+DX = Quantity("dx_cm", 0, FAR_ENDS, TYPICAL_FAR_CM, "dx", "cm")
 #: The turn's heading change, degrees (counter-clockwise +).
-HEADING = Quantity("dheading_deg", 1, TURN_FAR_ENDS, TYPICAL_FAR_DEG)
+HEADING = Quantity("dheading_deg", 1, TURN_FAR_ENDS, TYPICAL_FAR_DEG, "heading change",
+                   "deg")
 
 
 def shoulder_share(far) -> float:
@@ -104,7 +126,12 @@ class RootState:
     """The root search's state: the lines (their far ends), the current one, the
     strokes measured on it ((t, dx cm, heading deg), repeats as further entries), the
     far ends' measured quantity (``far_dx``: the mean ``q`` of :class:`RootSearch`, the
-    request's way; the crawl's dx, cm), and the stroke proposed (t)."""
+    request's way; the crawl's dx, cm), and the stroke proposed (t); the current line's
+    unmeasurable strokes (``unmeasured``, repeats included), and the lines given up by a
+    jump or by ``LINE_STROKES`` (``given_up``: [``jump`` or ``strokes``, the line and
+    what was measured on it] each). The last two are
+    written only when they are not empty, so the records of runs that never need them
+    are as they were before them."""
 
     lines: list[list[float]]
     line: int = 0
@@ -112,17 +139,25 @@ class RootState:
     far_dx: list[float | None] = field(default_factory=list)
     far_twice: bool = False
     t: float = 1.0
+    unmeasured: int = 0
+    given_up: list[list[str]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
-        return {"lines": self.lines, "line": self.line, "points": self.points,
-                "far_dx": self.far_dx, "far_twice": self.far_twice, "t": self.t}
+        d = {"lines": self.lines, "line": self.line, "points": self.points,
+             "far_dx": self.far_dx, "far_twice": self.far_twice, "t": self.t}
+        if self.unmeasured:
+            d["unmeasured"] = self.unmeasured
+        if self.given_up:
+            d["given_up"] = list(self.given_up)
+        return d
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "RootState":
         return cls([list(map(float, v)) for v in d["lines"]], int(d["line"]),
                    [list(map(float, v)) for v in d["points"]],
                    [None if v is None else float(v) for v in d["far_dx"]],
-                   bool(d["far_twice"]), float(d["t"]))
+                   bool(d["far_twice"]), float(d["t"]), int(d.get("unmeasured", 0)),
+                   [[str(k), str(w)] for k, w in d.get("given_up", [])])
 
 
 class RootSearch:
@@ -144,8 +179,10 @@ class RootSearch:
     the longest far end measured short is made once more before the search gives up), or,
     with a bound, when a stroke within the request's tolerance has the other component
     beyond ``LIMIT_CENTRE`` of ``bound_tol`` (a confirmed stroke's mean must be within
-    it: the next line of a smaller shoulder share, which turns less per cm); the next line
-    starts at the same t."""
+    it: the next line of a smaller shoulder share, which turns less per cm), or when its
+    quantity jumps across the request (:meth:`_jump`), or after ``LINE_STROKES`` strokes
+    on it; the next line starts at the same t. :meth:`why` says why the search gave up,
+    when a jump or ``LINE_STROKES`` had a part in it."""
 
     def __init__(self, required: float, tol: float, bound_tol: float | None,
                  start: np.ndarray | None = None, quantity: Quantity = DX):
@@ -208,8 +245,10 @@ class RootSearch:
         the next stroke, or None when no line can make the request."""
         t = self.s.t
         ok = [(dx, dh) for dx, dh in readings if math.isfinite(dx) and math.isfinite(dh)]
-        if not ok:  # unmeasurable: the same stroke again
-            return self.stroke()
+        self.s.unmeasured += len(readings) - len(ok)
+        if not ok:  # unmeasurable: the same stroke again, within the line's strokes
+            used = self._used_up()
+            return self._give_up("strokes", used) if used else self.stroke()
         for dx, dh in ok:
             self.s.points.append([t, float(dx), float(dh)])
         q = float(np.mean([self._q(r) for r in ok]))
@@ -223,8 +262,72 @@ class RootSearch:
             return self._next_line(turns_less=True)
         if t >= 1 - 1e-9 and q < self.D - TARGET_CENTRE * self.tol:
             return self._next_line()  # the most this line gives is short of a confirmed stroke
+        jump, used = self._jump(), self._used_up()
+        if jump or used:
+            return self._give_up("jump" if jump else "strokes", jump or used)
         self.s.t = self._next_t()
         return self.stroke()
+
+    def _far(self) -> str:
+        """The current line, by its far end (fractions of each servo's range)."""
+        return "(" + ", ".join(f"{v:g}" for v in self.s.lines[self.s.line]) + ")"
+
+    def _jump(self) -> str:
+        """Why the current line is given up if its quantity jumps across the request: a
+        stroke short of it and one long of it, each (the mean of its readings) by more
+        than ``TARGET_CENTRE`` of the tolerance, less than ``SAME`` apart along the line
+        (either way round), so no stroke between them is a new one and neither can be
+        confirmed; "" otherwise."""
+        by_t: dict[float, list[float]] = {}
+        for p in self.s.points:
+            by_t.setdefault(p[0], []).append(self._q(p[1:]))
+        made = [(t, float(np.mean(v))) for t, v in by_t.items()]
+        band = TARGET_CENTRE * self.tol
+        short = [m for m in made if m[1] < self.D - band]
+        long_ = [m for m in made if m[1] > self.D + band]
+        pairs = [(abs(b[0] - a[0]), a, b) for a in short for b in long_
+                 if abs(b[0] - a[0]) < SAME]
+        if not pairs:
+            return ""
+        apart, (_, qa), (_, qb) = min(pairs)
+        u = self.quantity.unit
+        return (f"{self._far()} (from {self.sign * qa:.2f} to {self.sign * qb:.2f} {u}, "
+                f"strokes {apart:.3f} of the line apart)")
+
+    def _used_up(self) -> str:
+        """Why the current line is given up once it has had ``LINE_STROKES`` strokes
+        (readings kept and unmeasurable strokes); "" before."""
+        if len(self.s.points) + self.s.unmeasured < LINE_STROKES:
+            return ""
+        return self._far()
+
+    def _give_up(self, kind: str, why: str) -> np.ndarray | None:
+        """Give the current line up (``kind`` ``jump`` or ``strokes``, ``why`` the line
+        and what was measured on it, kept for :meth:`why`): the next line's stroke, or
+        None (see :meth:`_next_line`)."""
+        self.s.given_up.append([kind, why])
+        return self._next_line()
+
+    def why(self) -> str:
+        """Why the search gave up, when a jump or ``LINE_STROKES`` gave a line up, in one
+        line: those lines, and that the others could not make the request either; ""
+        otherwise (each line was short or turned too much)."""
+        if not self.s.given_up:
+            return ""
+
+        def on(kind: str) -> str:
+            lines = [w for k, w in self.s.given_up if k == kind]
+            return f"on the line{'s' if len(lines) > 1 else ''} to {', '.join(lines)}"
+
+        kinds = {k for k, _ in self.s.given_up}
+        q = self.quantity
+        parts = ([f"its {q.label} jumps across the requested {self.sign * self.D:g} "
+                  f"{q.unit} {on('jump')}"] if "jump" in kinds else []) + (
+            [f"{LINE_STROKES} strokes held none the confirmation passed {on('strokes')}"]
+            if "strokes" in kinds else [])
+        if len(self.s.given_up) < len(self.s.lines):
+            parts.append("the other lines fell short of it or turned too much")
+        return "; ".join(parts)
 
     def _next_line(self, turns_less: bool = False) -> np.ndarray | None:
         """Give the current line up: the next line (with ``turns_less``, the next of a
@@ -240,7 +343,7 @@ class RootSearch:
             return None
         if later:
             self.s.line = later[0]
-            self.s.points = []
+            self.s.points, self.s.unmeasured = [], 0
             self.s.t = float(np.clip(self.s.t, DEAD, 1.0))
             return self.stroke()
         short = [(v, k) for k, v in enumerate(self.s.far_dx)
@@ -249,6 +352,7 @@ class RootSearch:
             return None
         self.s.far_twice = True
         self.s.line, self.s.points, self.s.t = max(short)[1], [], 1.0
+        self.s.unmeasured = 0
         return self.stroke()
 
     def _next_t(self) -> float:
@@ -349,6 +453,7 @@ class RootSearchStrategy(Strategy):
         nxt = self.search.measured(self.readings)
         if nxt is None:
             gen.cannot_reach = True
+            gen.why = self.search.why()
         else:
             fit_outputs(run.net, run.x, nxt)
         return True
