@@ -15,9 +15,12 @@ from onearm.learner.strategies.root_search import (
     FAR_ENDS,
     HEADING,
     HOME,
+    LINE_STROKES,
+    SAME,
     TURN_FAR_ENDS,
     RootSearch,
     RootSearchStrategy,
+    RootState,
     line_far,
     request_of,
     shoulder_share,
@@ -264,3 +267,220 @@ def test_the_strategy_roots_a_turn_task_on_its_heading(make_run):
     restored.restore(strategy.state())
     restored.start(run, False)  # resumed: the request and quantity the task's
     assert restored.search.quantity is HEADING and restored.search.D == 4.0
+
+
+# -- every run ends: a jump across the request, strokes that cannot be confirmed ------------
+def along(u) -> float:
+    """How far stroke ``u`` is along its line from home (every line of ``FAR_ENDS`` and
+    ``TURN_FAR_ENDS`` ends at the box's top edge, so it is the larger servo's share)."""
+    return float(np.max(np.asarray(u, dtype=float) - HOME) / 0.5)
+
+
+def on_diagonal(t):
+    """The stroke ``t`` along the box's diagonal from home (``along`` gives ``t`` back)."""
+    return np.asarray(HOME) + t * 0.5
+
+
+def cliff(u, at=0.7, below=2.0, above=6.0):
+    """A robot that sticks, then slips: nothing up to ``DEAD``, then ``below`` cm up to
+    ``at`` of the way along any line and ``above`` beyond, -0.5 deg per cm."""
+    t = along(u)
+    dx = 0.0 if t < DEAD else (below if t < at else above)
+    return dx, -0.5 * dx
+
+
+#: The most strokes a search can make with no confirmation (``search_on``): a line is
+#: given up after ``LINE_STROKES``, and there are the lines and the longest far end again.
+NO_CONFIRM_BOUND = (len(FAR_ENDS) + 1) * LINE_STROKES
+
+
+def test_a_jump_across_the_request_on_every_line_ends_cannot_reach_saying_so():
+    # 2 cm up to 0.7 of every line, 6 beyond: no stroke within 4 +- 0.5 (the search used
+    # to halve the bracket around 0.7 until max_generations)
+    search = RootSearch(4.0, 0.5, 5.0)
+    made, u = search_on(cliff, search, n=NO_CONFIRM_BOUND)
+    assert u is None and len(made) <= NO_CONFIRM_BOUND
+    assert [k for k, _ in search.s.given_up] == ["jump"] * len(FAR_ENDS)
+    why = search.why()
+    assert why.startswith("its dx jumps across the requested 4 cm on the lines to (0.85, 1) "
+                          "(from 2.00 to 6.00 cm, strokes ")
+    assert "\n" not in why and "fell short" not in why  # every line jumped
+    for v, _, _ in made[-3:]:  # each line gives up within SAME of the jump
+        assert abs(along(v) - 0.7) < 2 * SAME
+
+
+def test_one_stroke_each_side_of_a_jump_or_strokes_that_cross_twice_are_not_yet_one():
+    search = RootSearch(4.0, 0.5, 5.0)
+    search.s.points, search.s.t = [[0.795, 2.0, -1.0]], 0.8  # one short, one long
+    assert search.measured([(6.0, -3.0)]) is not None and search.s.line == 0
+    noisy = RootSearch(4.0, 0.5, 5.0)  # short, long, short, long: not one crossing
+    noisy.s.points = [[0.79, 2.0, -1.0], [0.795, 6.0, -3.0], [0.80, 2.0, -1.0]]
+    noisy.s.t = 0.803
+    assert noisy.measured([(6.0, -3.0)]) is not None and not noisy.s.given_up
+
+
+def test_a_jump_on_one_line_gives_way_to_the_next_that_holds_the_request():
+    def robot(u):  # the first line jumps across 4 cm, the others rise smoothly
+        on_first = abs(shoulder_share(u) - shoulder_share(FAR_ENDS[0])) < 1e-3
+        return cliff(u) if on_first else ramp(u)
+
+    search = RootSearch(4.0, 0.5, 5.0)
+    made, u = search_on(robot, search)
+    assert u is not None and search.s.line == 1 and abs(ramp(u)[0] - 4.0) <= 0.25
+    assert len(search.s.given_up) == 1 and "jumps" in search.why()
+    assert "the other lines fell short" in search.why()  # as it would read, had it ended
+
+
+def test_a_falling_jump_gives_the_line_up_too():
+    # long up to 0.795 of the line, pushed backwards from 0.8 (the tip jams)
+    search = RootSearch(4.0, 0.5, 5.0)
+    search.s.points = [[0.79, 6.0, -3.0], [0.795, 6.0, -3.0], [0.803, -1.0, -0.5]]
+    search.s.t = 0.8
+    assert search.measured([(-1.0, -0.5)]) is not None and search.s.line == 1
+    assert search.s.given_up == [["jump", "(0.85, 1) (from -1.00 to 6.00 cm, strokes "
+                                          "0.005 of the line apart)"]]
+
+
+def test_a_turn_that_jumps_across_the_request_names_the_heading_change():
+    search = RootSearch(-4.0, 0.5, None, quantity=HEADING)
+    made, u = search_on(lambda u: (cliff(u)[0], -cliff(u)[0]), search, n=NO_CONFIRM_BOUND)
+    assert u is None
+    assert search.why().startswith("its heading change jumps across the requested -4 deg "
+                                   "on the lines to (1, 1) (from -2.00 to -6.00 deg")
+
+
+def test_a_steep_but_smooth_line_is_not_a_jump():
+    # convex, 40 cm per unit of the line at 4 cm (2 to 3 times the tuning robots'): 0.4
+    # cm within SAME, less than the tolerance
+    def steep(u):
+        dx = 100.0 * max(0.0, along(u) - DEAD) ** 2
+        return dx, -0.2 * dx
+
+    search = RootSearch(4.0, 0.5, 5.0)
+    made, u = search_on(steep, search)
+    assert u is not None and not search.s.given_up and abs(steep(u)[0] - 4.0) <= 0.25
+
+
+def test_strokes_that_never_come_to_rest_end_the_search_after_each_lines_strokes():
+    # every stroke unmeasurable (the robot never came to rest): the same stroke again, at
+    # most LINE_STROKES times a line (it used to be made again until max_generations)
+    search = RootSearch(4.0, 0.5, 5.0)
+    made = []
+    for _ in range(NO_CONFIRM_BOUND + 1):
+        made.append(search.stroke())
+        if search.measured([(math.nan, math.nan)]) is None:
+            break
+    assert len(made) == len(FAR_ENDS) * LINE_STROKES  # no far end measured: none again
+    assert search.why().startswith(f"{LINE_STROKES} strokes held none the confirmation "
+                                   "passed on the lines to (0.85, 1) (12 unmeasurable)")
+
+
+def test_the_new_state_is_written_only_when_it_is_needed_and_read_back():
+    s = RootSearch(4.0, 0.5, 5.0)
+    plain = s.s.to_json()
+    assert set(plain) == {"lines", "line", "points", "far_dx", "far_twice", "t"}
+    assert RootState.from_json(plain) == s.s  # records made before the fields
+    s.measured([(math.nan, math.nan)])
+    search_on(cliff, s, n=NO_CONFIRM_BOUND)
+    d = s.s.to_json()
+    assert d["given_up"][0][0] == "jump"
+    assert RootState.from_json(d) == s.s
+
+
+# -- the same in the loop, with the confirmation's repeats ----------------------------------
+class LineRobot:
+    """A robot on a line's terms for the loop (servo angles / 180 deg are the strokes of
+    :func:`ramp`): ``respond(t, again)`` gives (dx cm, heading deg) at ``t`` along the line,
+    ``again`` when the stroke is the one just made (a confirmation's repeat)."""
+
+    n_servos = 2
+    limits_deg = np.array([[0.0, 180.0], [0.0, 180.0]])
+
+    def __init__(self, respond):
+        self.respond, self.last, self.strokes = respond, None, 0
+
+    def perform(self, angles_deg):
+        a = np.asarray(angles_deg, dtype=float)
+        again = self.last is not None and np.allclose(a, self.last)
+        self.last, self.strokes = a, self.strokes + 1
+        dx, dh = self.respond(along(a / 180.0), again)
+        return Outcome(a, dx_cm=dx, dy_cm=0.0, dheading_deg=dh, true_dx_cm=dx,
+                       true_dy_cm=0.0, true_dheading_deg=dh)
+
+    def get_state(self):
+        return {"strokes": self.strokes}
+
+    def set_state(self, state):
+        pass
+
+    def close(self):
+        pass
+
+
+#: The most strokes a run of the search makes with --confirm 2: LINE_STROKES on a line,
+#: and the last generation's stroke and its two repeats (at most four, an unmeasurable
+#: repeat made again), over the lines and the longest far end again.
+BOUND = (len(FAR_ENDS) + 1) * (LINE_STROKES + 2 * 2)
+
+
+def loop_run(tmp_path, respond, generations=400):
+    from onearm.angles import AngleMap
+    from onearm.config import RunConfig
+    from onearm.learner.loop import train
+
+    cfg = RunConfig(task="crawl", required_dx_cm=4.0, max_generations=generations)
+    robot = LineRobot(respond)
+    res = train(cfg, tmp_path / "r", parts=(AngleMap((0.0, 0.0), (180.0, 180.0)), robot,
+                                            Crawl(4.0, 0.5, 5.0)))
+    assert res.trials == robot.strokes
+    return res
+
+
+def test_a_run_on_a_jump_ends_cannot_reach_within_the_bound_its_result_saying_why(tmp_path):
+    res = loop_run(tmp_path, lambda t, again: cliff(on_diagonal(t)))
+    assert res.status == "cannot_reach" and res.trials <= BOUND
+    assert res.why.startswith("its dx jumps across the requested 4 cm on the lines to")
+    import json
+
+    assert json.loads((tmp_path / "r" / "result.json").read_text())["why"] == res.why
+
+
+def test_repeats_that_fail_the_stroke_over_and_over_end_within_the_bound(tmp_path):
+    # the stroke slips by 1 cm when made again at once: every confirmation fails
+    def respond(t, again):
+        dx = ramp(on_diagonal(t))[0] + (1.0 if again else 0.0)
+        return dx, -0.5 * dx
+
+    res = loop_run(tmp_path, respond)
+    assert res.status == "cannot_reach" and res.trials <= BOUND
+
+
+def noisy(sigma, seed):
+    """:func:`ramp` on the diagonal, its dx read with an error of ``sigma`` cm (normal,
+    seeded ``seed``; the simulated robots' IMU: about 0.1 cm)."""
+    rng = np.random.default_rng(seed)
+
+    def respond(t, again):
+        dx = ramp(on_diagonal(t))[0] + rng.normal(0.0, sigma)
+        return dx, -0.5 * dx
+
+    return respond
+
+
+@pytest.mark.parametrize("seed", [3, 15, 19])
+def test_readings_too_noisy_to_confirm_end_within_the_bound(tmp_path, seed):
+    # dx read within 1 cm (twice the tolerance): a stroke confirmed by luck or not at all
+    # (on these seeds the search without LINE_STROKES made 108, 122 and 159 strokes)
+    res = loop_run(tmp_path, noisy(1.0, seed))
+    assert res.status in ("converged", "cannot_reach") and res.trials <= BOUND
+
+
+def test_a_line_read_four_times_as_noisily_as_the_sims_is_not_taken_for_a_jump(tmp_path):
+    import json
+
+    for seed in range(40):
+        res = loop_run(tmp_path / str(seed), noisy(0.4, seed))
+        assert res.status == "converged", seed
+        last = json.loads((tmp_path / str(seed) / "r" / "networks.jsonl")
+                          .read_text().splitlines()[-1])
+        assert "jump" not in [k for k, _ in last["after"]["root"].get("given_up", [])]

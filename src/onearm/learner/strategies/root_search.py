@@ -72,6 +72,9 @@ SAME = 0.01
 #: their stroke within 7 strokes of a line (at most 4 readings on it before the stroke
 #: that converged), so the bound only stops a line that cannot be confirmed.
 LINE_STROKES = 12
+#: Strokes on each side of a jump across the request (:meth:`RootSearch._jump`) before the
+#: line is given up for it.
+JUMP_STROKES = 2
 #: Strokes stay this far (network units) inside the servo box, where a sigmoid output is
 #: still reachable by :func:`fit_outputs` in a few steps.
 MARGIN = 0.002
@@ -273,20 +276,31 @@ class RootSearch:
         return "(" + ", ".join(f"{v:g}" for v in self.s.lines[self.s.line]) + ")"
 
     def _jump(self) -> str:
-        """Why the current line is given up if its quantity jumps across the request: a
-        stroke short of it and one long of it, each (the mean of its readings) by more
-        than ``TARGET_CENTRE`` of the tolerance, less than ``SAME`` apart along the line
-        (either way round), so no stroke between them is a new one and neither can be
-        confirmed; "" otherwise."""
+        """Why the current line is given up if its quantity jumps across the request; ""
+        otherwise. A jump: a stroke short of the request and one long of it (the mean of
+        each one's readings beyond the tolerance, either side) less than ``SAME`` apart
+        along the line, so no stroke between them is a new one; with another short and
+        another long stroke within ``SAME`` of them, and the line's strokes crossing the
+        request once there (every one on the short side short, every one on the long side
+        long, either way round). The regula falsi puts several strokes there when the
+        line jumps; a noisy line's strokes near the request rarely fall so (a line whose
+        readings scatter by 0.4 cm, against 0.1 on the simulated robots, never did in 40
+        runs, ``tests/learner/strategies/test_root_search.py``)."""
         by_t: dict[float, list[float]] = {}
         for p in self.s.points:
             by_t.setdefault(p[0], []).append(self._q(p[1:]))
         made = [(t, float(np.mean(v))) for t, v in by_t.items()]
-        band = TARGET_CENTRE * self.tol
-        short = [m for m in made if m[1] < self.D - band]
-        long_ = [m for m in made if m[1] > self.D + band]
+        short = [m for m in made if m[1] < self.D - self.tol]
+        long_ = [m for m in made if m[1] > self.D + self.tol]
+
+        def seen(a, b) -> bool:  # another short and another long one about them
+            lo, hi = min(a[0], b[0]) - SAME, max(a[0], b[0]) + SAME
+            return all(sum(lo < m[0] < hi for m in side) >= JUMP_STROKES
+                       for side in (short, long_))
+
         pairs = [(abs(b[0] - a[0]), a, b) for a in short for b in long_
-                 if abs(b[0] - a[0]) < SAME]
+                 if abs(b[0] - a[0]) < SAME and seen(a, b)
+                 and self._one_crossing(made, a[0], b[0])]
         if not pairs:
             return ""
         apart, (_, qa), (_, qb) = min(pairs)
@@ -294,12 +308,25 @@ class RootSearch:
         return (f"{self._far()} (from {self.sign * qa:.2f} to {self.sign * qb:.2f} {u}, "
                 f"strokes {apart:.3f} of the line apart)")
 
+    def _one_crossing(self, made: list[tuple[float, float]], ta: float, tb: float) -> bool:
+        """Whether the strokes ``made`` (t, mean q) cross the request once, between ``ta``
+        (short) and ``tb`` (long): every stroke on ``ta``'s side short, every one on
+        ``tb``'s side long."""
+        up = tb > ta
+        for t, q in made:
+            if (t <= ta if up else t >= ta) and q >= self.D:
+                return False
+            if (t >= tb if up else t <= tb) and q < self.D:
+                return False
+        return True
+
     def _used_up(self) -> str:
         """Why the current line is given up once it has had ``LINE_STROKES`` strokes
         (readings kept and unmeasurable strokes); "" before."""
         if len(self.s.points) + self.s.unmeasured < LINE_STROKES:
             return ""
-        return self._far()
+        return self._far() + (f" ({self.s.unmeasured} unmeasurable)" if self.s.unmeasured
+                              else "")
 
     def _give_up(self, kind: str, why: str) -> np.ndarray | None:
         """Give the current line up (``kind`` ``jump`` or ``strokes``, ``why`` the line
