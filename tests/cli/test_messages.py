@@ -73,6 +73,24 @@ def test_resuming_an_ended_cannot_reach_run_gives_its_best_stroke(tmp_path, caps
     assert "dx 10.400 cm, heading -0.050 deg (servo1 134.700 deg  servo2 102.400 deg)" in out
 
 
+def test_a_cannot_reach_run_with_a_reason_gives_it_on_its_last_line(tmp_path, capsys):
+    import json
+
+    d = tmp_path / "r"
+    assert run(capsys, *CASE1, "--max-generations", "2", "--out", str(d))[0] == 3
+    why = ("its dx jumps across the requested 4 cm on the line to (0.85, 1) (from 2.00 to "
+           "6.00 cm, strokes 0.004 of the line apart)")  # the root search's (result.json)
+    result = json.loads((d / "result.json").read_text())
+    result.update(status="cannot_reach", reason="cannot_reach", why=why,
+                  best_stroke={"angles_deg": [134.7, 102.4], "dx_cm": 6.0, "dy_cm": 0.0,
+                               "dheading_deg": -3.0})
+    (d / "result.json").write_text(json.dumps(result))
+    code, out, _ = run(capsys, "train", "--resume", str(d))
+    assert code == 3
+    assert out.splitlines()[-1] == (f"all records kept in {d}; {why}: ask for another stroke "
+                                    "(--distance, --turn) or a larger --tolerance")
+
+
 def test_q_is_quiet():
     from onearm.cli.main import parser
 

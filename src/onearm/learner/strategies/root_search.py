@@ -15,16 +15,18 @@ not made, until a measured one replaces it.
 
 Every run of the search ends. A line is given up when its far end is short of the
 request, when it turns too much at the request (the crawl), when its quantity jumps across
-the request (a stroke short and one long of it, each by more than ``TARGET_CENTRE`` of
-the tolerance, less than ``SAME`` apart along the line: the tip sticks, then slips, so no
-stroke of the line is within tolerance), or after ``LINE_STROKES`` strokes on it, measured
-or not, confirmation repeats included (the readings scatter too much to confirm one, or a
-stroke's repeats fail it over and over). The search makes at most ``LINE_STROKES`` strokes
-on a line plus the last generation's, which a confirmation of ``n`` repeats makes up to
-``1 + 2 n`` strokes long; with L lines and the longest far end made once more after them,
-a run of the search makes at most ``(L + 1) (LINE_STROKES + 2 n)`` strokes:
-``5 x 16 = 80`` with the default four lines and ``--confirm 2`` (``96`` with
-``--init-network``'s extra line), then ends converged or ``cannot_reach``.
+the request (:meth:`RootSearch._jump`: strokes short and long of it, each beyond the
+tolerance, less than ``SAME`` apart along the line, where the tip sticks, then slips, so
+no stroke of the line is within tolerance), or after ``LINE_STROKES`` strokes on it,
+measured or not, confirmation repeats included (its readings scatter too much for a
+confirmation to pass, or a stroke's repeats fail it over and over). A line's strokes stop
+at ``LINE_STROKES`` but for the last generation's, which a confirmation of ``n`` repeats
+makes up to ``1 + 2 n`` strokes long (an unmeasurable repeat is made again); with L lines
+and the longest far end made once more after them, a run of the search makes at most
+``(L + 1) (LINE_STROKES + 2 n)`` strokes: 80 with the four lines and ``--confirm 2`` (96
+with ``--init-network``'s line through its stroke), then ends converged or
+``cannot_reach``, :meth:`RootSearch.why` saying why when a jump or ``LINE_STROKES`` gave
+a line up.
 """
 
 from __future__ import annotations
@@ -68,9 +70,11 @@ TYPICAL_FAR_DEG = 4.8
 #: again: the secant needs two strokes farther apart than the IMU's noise.
 SAME = 0.01
 #: Strokes made on one line (search strokes and confirmation repeats, measured or not)
-#: after which the line is given up: the tuning robots' and variants 1-10's runs hold
-#: their stroke within 7 strokes of a line (at most 4 readings on it before the stroke
-#: that converged), so the bound only stops a line that cannot be confirmed.
+#: after which the line is given up. On variants 1-10 (``--distance`` 4 and 3) and 11-40
+#: (2, 5 and 7) a line held its stroke within 7 strokes (at most 4 readings before the
+#: generation that converged); with dx read 2.5 times as noisily as the simulated IMU
+#: (0.25 cm) 2 runs of 40 used a line up and converged on the next one (the tests' noisy
+#: line robot).
 LINE_STROKES = 12
 #: Strokes on each side of a jump across the request (:meth:`RootSearch._jump`) before the
 #: line is given up for it.
