@@ -18,14 +18,13 @@ upper arm; positive = forearm bends down.
 <mujoco model="onearm">
   <compiler angle="degree" autolimits="true"/>
 
-  <!-- 1 ms RK4 step, 2 ms while the tip is clear of the floor (robots/sim/physics.py
-       AIR_TICKS). Halving both, 1652 of 1859 strokes (a 15 deg grid over the servo box,
-       the nominal robot and variants 1-10 of the straight build) keep their dx within 2 % (or 0.5 mm) and their
-       heading within 0.2 deg; 207 do not (bench/sim_timestep.py, docs/simulator.md;
-       implicitfast at 1 ms: 288). Contacts
-       use solref time constant 6 ms (robots/sim/params.py: contact_timeconst_s), so the
-       tip sinks < 0.2 mm at rest. -->
-  <option timestep="0.001" integrator="RK4" cone="elliptic" impratio="10"/>
+  <!-- 0.25 ms semi-implicit Euler steps while the tip is near the floor, one 2 ms RK4 step
+       while it is clear of it (robots/sim/physics.py AIR_TICKS, AIR_INTEGRATOR): the
+       contacts (the tip planted and dragged, stick and slip) converge with the step, the
+       smooth swing in the air with RK4's order (bench/sim_timestep.py, docs/simulator.md
+       "The physics step"). Contacts use solref time constant 6 ms
+       (robots/sim/params.py: contact_timeconst_s), so the tip sinks < 0.2 mm at rest. -->
+  <option timestep="0.00025" integrator="Euler" cone="elliptic" impratio="10"/>
 
   <default>
     <!-- Parts collide only with the floor (group 1 contype 1, floor conaffinity 1):

@@ -22,11 +22,16 @@ RATED_V = 4.8
 STALL_NM = 0.1765          # 1.8 kg cm
 US_PER_DEG = SG90.us_per_deg   # the SG90's pulse map (500-2400 us over 180 deg), us per deg
 
-#: Physics steps (of the model's ``timestep``) taken as one step while the tip is clear of
-#: the floor (``SimPhysics.advance(..., coarse=True)``): the arm swings in the air and the
-#: chassis rests on its wheels and caster, smooth motion a 2 ms RK4 step resolves
-#: (bench/sim_timestep.py checks the whole stroke grid with both steps halved).
-AIR_TICKS = 2
+#: Physics steps (of the model's ``timestep``, 0.25 ms of semi-implicit Euler) taken as
+#: one step of :data:`AIR_INTEGRATOR` while the tip is clear of the floor
+#: (``SimPhysics.advance(..., coarse=True)``): the arm swings in the air and the chassis
+#: rests on its wheels and caster, smooth motion a 2 ms RK4 step resolves, while the
+#: tip's contact needs the short step (bench/sim_timestep.py checks the whole stroke grid
+#: with both steps halved).
+AIR_TICKS = 8
+#: The integrator of those coarse steps (MuJoCo's ``mjtIntegrator``; the model's own,
+#: ``Euler``, makes the fine steps near the floor).
+AIR_INTEGRATOR = 1  # mjINT_RK4
 #: The tip counts as clear when its lowest point is this far above the floor, m (at most
 #: ~1.5 m/s x 3 ms travel before the next check: the coarse step never starts a contact).
 AIR_CLEARANCE_M = 0.008
@@ -315,6 +320,7 @@ class SimPhysics:
         n = max(0, int(round(duration_s / self.dt)))
         air = self.air_ticks if coarse else 1
         dt, big_dt, zc = self.dt, air * self.dt, self._tip_clear_z
+        fine_int, air_int = int(opt.integrator), AIR_INTEGRATOR
         q, ctrl, tip, h = self._qpos, self._ctrl, self._tip_xpos, self._db_half
         (qa, qb), (ca, cb) = self._qadr_f, self._act_f
         ticks, align = self.ticks, self._align
@@ -328,9 +334,9 @@ class SimPhysics:
                 if self._interval is None and not self._pending:
                     self._mark()
                 if air > 1 and n - k >= air and (ticks - align) % air == 0 and tip[2] > zc:
-                    opt.timestep = big_dt
+                    opt.timestep, opt.integrator = big_dt, air_int
                     step(m, d)
-                    opt.timestep = dt
+                    opt.timestep, opt.integrator = dt, fine_int
                     covered = air
                 else:
                     step(m, d)
