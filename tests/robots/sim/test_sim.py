@@ -116,7 +116,8 @@ def test_the_imu_at_rest_reads_gravity_and_no_rotation():
     ph = SimPhysics()
     ph.set_targets_deg(ph.home_deg)
     samples = []
-    ph.advance(0.2, lambda k: samples.append(ph.read_imu()) if (k + 1) % 2 == 0 else None)
+    every = round(0.002 / ph.dt)  # a sample every 2 ms (500 Hz), whatever the step
+    ph.advance(0.2, lambda k: samples.append(ph.read_imu()) if (k + 1) % every == 0 else None)
     acc, gyr = (np.array([s[i] for s in samples]) for i in (0, 1))
     assert acc.shape == (100, 3) and gyr.shape == (100, 3)
     np.testing.assert_allclose(acc.mean(axis=0), [0, 0, 9.81], atol=0.05)
