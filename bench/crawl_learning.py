@@ -93,9 +93,30 @@ LEARNERS: dict[str, tuple[str, dict, list[dict]]] = {
                         {"sigma": 0.1, "n_explore": 8}]),
 }
 
-#: Each baseline's random stream (its index here, fixed whatever learners are run).
+#: Each baseline's random stream (its index here, fixed whatever learners are run). Rows
+#: added later are appended after these, so the streams of the rows above never shift.
 STREAMS = [lb for lb in LEARNERS if not lb.startswith("onearm from")] + [
     lb for lb in LEARNERS if lb.startswith("onearm from")]
+
+#: The one-line rules a look at the landscape suggests (issue 17), each the (1+1)-ES of
+#: ``onearm.baselines.oneplusone`` from its rule's first stroke (fractions of each servo's
+#: range), with as many candidate settings as every tuned peer. On the straight build the
+#: best stroke was the servo box's corner (180, 180 deg) on 95 % of the robots: the corner
+#: first, then the tuned (1+1)-ES's step sizes. On the default (yawed) build the corner
+#: turns the robot beyond 5 deg and the best stroke lies where the heading reaches the
+#: tolerance, mostly on the elbow's upper limit (elbow 180 deg) with the shoulder wherever
+#: the heading bound falls: the elbow at its limit first, the shoulder tuned, then small
+#: (1+1)-ES steps (``sigma`` 0.05).
+RULES: dict[str, tuple[str, dict, list[dict]]] = {
+    "corner rule: (180, 180) first, then (1+1)-ES (tuned)": (
+        "oneplusone", {"start": [1.0, 1.0]},
+        [{"sigma": 0.05}, {"sigma": 0.1}, {"sigma": 0.2}, {"sigma": 0.3}]),
+    "edge rule: elbow at 180 first, shoulder tuned, then (1+1)-ES": (
+        "oneplusone", {"sigma": 0.05},
+        [{"start": [u, 1.0]} for u in (0.65, 0.75, 0.85, 0.95)]),
+}
+LEARNERS.update(RULES)
+STREAMS += list(RULES)
 
 
 # -- robots ------------------------------------------------------------------------------
@@ -128,9 +149,11 @@ def _sim_key(robot_id: int) -> str:
     return h.hexdigest()[:12]
 
 
-def _strokes(a) -> list[tuple[float, float, float, float]]:
-    """True (shoulder, elbow, dx, dheading) of each stroke, each from the settled home pose."""
-    robot_id, strokes = a
+def _strokes(a) -> list[tuple[float, ...]]:
+    """True (shoulder, elbow, dx, dheading) of each stroke, each from the settled home pose;
+    ``a`` is (robot id, strokes) or (robot id, strokes, True) to add each stroke's
+    duration (s) as a fifth value."""
+    robot_id, strokes, *timed = a
     from onearm.robots.sim.robot import SimRobot
 
     r = SimRobot(seed=0, trace=False, params=_params(robot_id))
@@ -139,9 +162,18 @@ def _strokes(a) -> list[tuple[float, float, float, float]]:
     for s, e in strokes:
         r.set_state(start)
         o = r.perform([s, e])
-        out.append((float(s), float(e), float(o.true_dx_cm), float(o.true_dheading_deg)))
+        out.append((float(s), float(e), float(o.true_dx_cm), float(o.true_dheading_deg))
+                   + ((float(o.duration_s),) if timed and timed[0] else ()))
     r.close()
     return out
+
+
+def where(shoulder_deg: float, elbow_deg: float, limits_deg) -> str:
+    """Where a stroke lies in the servo box: ``"corner"`` (both servos at a limit),
+    ``"edge"`` (one) or ``"inside"``."""
+    at = [float(a) in (float(lo), float(hi)) for a, (lo, hi) in
+          zip((shoulder_deg, elbow_deg), limits_deg)]
+    return "corner" if all(at) else "edge" if any(at) else "inside"
 
 
 REFINE = 2.5  # degrees: the fine grid around the coarse grid's best stroke, +-2 of these
@@ -285,7 +317,7 @@ def job(a) -> dict:
             status = _run_onearm(rec, {**LEARNERS[label][1], **settings}, robot_id, budget, tol)
         else:
             rng = np.random.default_rng([seed, robot_id, STREAMS.index(label)])
-            BASELINES[kind](rec, budget, rng, tol, **settings)
+            BASELINES[kind](rec, budget, rng, tol, **{**LEARNERS[label][1], **settings})
             status = "budget"
         while len(rec.checks) < budget // check_every:  # stopped early: keeps its incumbent
             rec.records.append(rec.records[-1])
@@ -505,12 +537,18 @@ def main(argv=None) -> int:
           f"{platform.python_version()}, {args.workers} workers; simulator files "
           f"{_sim_key(0)} (the nominal robot's key)")
     dx = np.array([bests[i]["dx_cm"] for i in held])
-    corner = np.mean([(bests[i]["shoulder_deg"], bests[i]["elbow_deg"]) == (180.0, 180.0)
-                      for i in held])
+    from onearm.robots.sim.robot import SimRobot
+
+    lim = SimRobot(seed=0, trace=False).limits_deg
+    at = [where(bests[i]["shoulder_deg"], bests[i]["elbow_deg"], lim) for i in held]
+    top = np.mean([(bests[i]["shoulder_deg"], bests[i]["elbow_deg"]) == tuple(lim[:, 1])
+                   for i in held])
     print(f"robots' best (grid step {args.grid_step:g} deg, then {REFINE:g} deg around its best; "
           f"|true heading| <= {args.heading_tol:g} deg): true dx median {np.median(dx):.2f} cm "
-          f"[min {dx.min():.2f}, max {dx.max():.2f}], at the servo box's corner (180/180 deg) "
-          f"for {100 * corner:.0f} % of the held-out robots")
+          f"[min {dx.min():.2f}, max {dx.max():.2f}]; of the held-out robots at the servo "
+          f"box's corner (180/180 deg) {100 * top:.0f} %, at another corner "
+          f"{100 * (at.count('corner') / len(at) - top):.0f} %, on an edge "
+          f"{100 * at.count('edge') / len(at):.0f} %, inside {100 * at.count('inside') / len(at):.0f} %")
     print(f"{len(held)} held-out robots, {len(tune)} tuning robots, {n_cand} candidate settings "
           f"per tuned learner, budget {args.budget} trials, checkpoint every "
           f"{args.check_every} trials ({args.eval_strokes} evaluation strokes)\n")
