@@ -37,6 +37,11 @@ they make (exploration and probes included) is a trial.
 candidate settings (``TUNE``), each run on the same tuning robots with the same budget;
 the candidate with the best mean quality over the checkpoints (the area under its
 learning curve) is then scored on the held-out robots. Defaults are shown untuned too.
+
+**Rules** (``RULES``): the one-line rules a look at the landscape suggests, the corner
+first and the elbow's upper edge first, each then the (1+1)-ES; rows like the peers'.
+Where each robot's best lies (corner, edge, inside) is printed with the robots' best;
+``bench/max_objective.py`` shows it for a few robots, by dx and by forward speed.
 """
 
 from __future__ import annotations
