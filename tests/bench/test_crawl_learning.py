@@ -96,3 +96,16 @@ def test_where_names_corner_edge_and_inside():
     assert cl.where(180.0, 180.0, lim) == "corner" and cl.where(0.0, 180.0, lim) == "corner"
     assert cl.where(165.0, 180.0, lim) == "edge" and cl.where(180.0, 105.0, lim) == "edge"
     assert cl.where(117.5, 175.0, lim) == "inside"
+
+
+def test_max_objective_picks_the_bests_by_dx_by_speed_and_by_the_soft_quality():
+    import max_objective as mo
+
+    rows = [(180.0, 180.0, 9.5, -6.0, 1.2),   # farthest, beyond 5 deg: soft 8.5
+            (160.0, 180.0, 8.0, -4.5, 1.2),   # farthest within 5 deg
+            (120.0, 180.0, 6.0, -1.0, 0.6),   # fastest within 5 deg (10 cm/s)
+            (90.0, 90.0, 0.0, 0.0, 0.5)]
+    b = mo.bests(rows, 5.0)
+    assert b["dx"] == rows[1] and b["speed"] == rows[2] and b["soft"] == rows[0]
+    assert mo.soft(rows[0], 5.0) == pytest.approx(8.5) and mo.soft(rows[1], 5.0) == 8.0
+    assert mo.bests(rows, 2.0)["dx"] == rows[2]
