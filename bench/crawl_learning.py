@@ -270,12 +270,12 @@ def _run_onearm(rec, settings: dict, robot_id: int, budget: int, tol: float) -> 
 
     searching = [False]  # the line search keeps the incumbent once it has started
 
-    def incumbent_row(outcome):  # once per generation, after its stroke's error
+    def incumbent_row(outcome, *counts):  # once per generation, after its stroke's error
         nonlocal explored
         explored = None
         if not searching[0]:  # the network's stroke (commanded; reached angles differ)
             rec.incumbent = last[0]
-        return row(outcome)
+        return row(outcome, *counts)
 
     class Tracked(line_search.LineSearch):
         """The line search, telling the benchmark its incumbent (the best measured stroke,

@@ -109,3 +109,15 @@ def test_max_objective_picks_the_bests_by_dx_by_speed_and_by_the_soft_quality():
     assert b["dx"] == rows[1] and b["speed"] == rows[2] and b["soft"] == rows[0]
     assert mo.soft(rows[0], 5.0) == pytest.approx(8.5) and mo.soft(rows[1], 5.0) == 8.0
     assert mo.bests(rows, 2.0)["dx"] == rows[2]
+
+
+@pytest.mark.parametrize("label", ["onearm, defaults",
+                                   "onearm from the user's start, no exploration (tuned)"])
+def test_an_onearm_row_runs_its_generations_to_the_budget(monkeypatch, label):
+    """onearm's rows end by the budget, not by an error of the benchmark's wrappers of its
+    task (they once took one argument fewer than the loop gives, and every onearm run of
+    the benchmark ended ``TypeError``)."""
+    robot = SlopeRobot()
+    monkeypatch.setattr(cl, "make_robot", lambda robot_id: robot)
+    r = cl.job((label, {}, 3, 25, 5, 1, 2.0, 0))
+    assert r["status"] == "budget" and r["strokes"] == 25 and len(r["checks"]) == 5
