@@ -142,8 +142,9 @@ def test_an_i2c_fault_mid_stroke_is_the_error_reported(tmp_path, fault):
 # --- through the command, on the emulated Pi ------------------------------------------
 
 sim = pytest.mark.needs("mujoco", "sim")
-ARGS = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--seed", "0",
-        "--no-root-search", "--explore", "4", "--max-generations", "3", "--quiet"]
+ARGS = ["train", "--robot", "pi", "--emulate", "--task", "crawl", "--distance", "5",
+        "--seed", "0", "--no-root-search", "--explore", "4", "--max-generations", "3",
+        "--quiet"]
 #: the seeded run makes 14 strokes in its 3 generations (not converged: exit 3),
 #: generation 1 recorded after 9: a fault in the 10th stroke leaves one generation to
 #: resume from and two to make after it

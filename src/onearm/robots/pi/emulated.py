@@ -23,6 +23,10 @@ from onearm.sensing.mpu6050_model import MPU6050Model
 from onearm.sensing.mpu6050_spec import G, MPU6050Config
 from onearm.servo_spec import SG90
 
+#: How often the emulated world pushes its motion to the fake MPU6050's sample stream,
+#: seconds of physics (1 kHz, five times the fake's 200 Hz; the physics step is finer).
+PUSH_S = 0.001
+
 
 class EmulatedWorld:
     """Reads the servo pulses from a fake sysfs tree, drives
@@ -58,15 +62,20 @@ class EmulatedWorld:
     def __call__(self, t_s: float) -> None:
         """Simulate up to the first physics step ending at or after ``t_s``: the sensor
         ticking at ``t_s`` reads the step that holds it (a physics step's values belong to
-        the interval it ends, :class:`~onearm.hardware.fakes.StreamSource`)."""
+        the interval it ends, :class:`~onearm.hardware.fakes.StreamSource`). The motion is
+        pushed to the sensor every ``PUSH_S`` of physics (and at that last step), each
+        push the mean over its interval (:meth:`SimPhysics.read_imu`)."""
         ph = self.physics
         ph.set_targets_deg(self.servo_targets_deg())
         n = int(math.ceil((t_s - self.t) / ph.dt - 1e-9))
         if n <= 0:
             return
 
-        def rec(k):
-            self._push(float(ph.data.time) - self.t0_sim)
+        every = max(1, round(PUSH_S / ph.dt))
+
+        def rec(k):  # every PUSH_S of physics, and the step that holds t_s
+            if (k + 1) % every == 0 or k == n - 1:
+                self._push(float(ph.data.time) - self.t0_sim)
 
         ph.advance(n * ph.dt, rec)
         self.t = float(ph.data.time) - self.t0_sim
