@@ -40,6 +40,11 @@ SETTINGS: dict[str, tuple[float, int, dict]] = {
         (5e-4, 4, {"integrator": 3, "air_integrator": 1}),
     "RK4 0.5 ms while the tip is within 3 mm of the floor, 2 ms in the air":
         (5e-4, 4, {"clearance_m": 0.003}),
+    "implicitfast 0.25 ms while the tip is near the floor, RK4 2 ms in the air":
+        (2.5e-4, 8, {"integrator": 3, "air_integrator": 1}),
+    "Euler 0.25 ms while the tip is near the floor, RK4 2 ms in the air":
+        (2.5e-4, 8, {"integrator": 0, "air_integrator": 1}),
+    "RK4 0.5 ms while the tip is near the floor, 4 ms in the air": (5e-4, 8, {}),
 }
 
 
