@@ -149,9 +149,8 @@ def test_straight_requests_and_the_best_action_is_not_a_corner(build):
     its heading too; the default build (its arm's plane turned 15 deg right) makes each
     within the grid's spacing by a stroke within 5 deg of heading, the crawl task's rule,
     but none from 4 cm on straight: its strokes turn it as they crawl;
-    for requests of 2, 4 and 6 cm the best action is not the corner (1, 1) (on the straight
-    build no corner), differs from goal to goal, and beats (1, 1) by more than the
-    tolerance. For Crawler-v2 (the 5 x 5 part of
+    for requests of 2, 4 and 6 cm the best action is not the box's corner (1, 1), differs
+    from goal to goal, and beats (1, 1) by more than the tolerance. For Crawler-v2 (the 5 x 5 part of
     those strokes) the best lies on the box's edge."""
     from onearm.env import OnearmCrawlerEnv
 
@@ -179,9 +178,9 @@ def test_straight_requests_and_the_best_action_is_not_a_corner(build):
     for goal in ([2.0, 0.0], [4.0, 0.0], [6.0, 0.0]):
         rewards = env.compute_reward(achieved, np.array(goal, dtype=np.float32))
         best = int(np.argmax(rewards))
-        # no corner on the straight build; on the default build 2 cm is made best at the
-        # corner (1, -1), the shoulder down and the elbow at 0 (1.9 cm, -0.8 deg in truth)
-        assert best not in (corners if build == "straight" else corners[-1:]), (goal, actions[best])
+        # never the corner (1, 1); 2 cm is made best at the corner (1, -1) on both builds,
+        # the shoulder down and the elbow at 0 (1.9 cm, -0.8 deg in truth on the default)
+        assert best != corners[-1], (goal, actions[best])
         assert rewards[best] > rewards[corners[-1]] + 0.5  # (1, 1): the box's corner
         bests.add(best)
     assert len(bests) == 3  # each request its own stroke

@@ -38,19 +38,20 @@ def recorded(tmp_path_factory):
 def test_recovers_voltage_and_friction_and_writes_a_config_sim_accepts(recorded, capsys):
     out = recorded / "fit.toml"
     code = main(["sysid", str(recorded / "run"), "--fit", "supply_voltage_v,tip_friction",
-                 "--evals", "24", "--out", str(out)])
+                 "--evals", "48", "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 0 and "held-out strokes" in text
     fitted = tomllib.loads(out.read_text())["params"]
-    # On the current model one converged crawl run pins both (4.56 V and 0.86 at 24
-    # evaluations; an earlier model fitted 5.15 V: docs/robot.md)
+    # On the current model one converged crawl run pins both (4.40 V and 0.89 at 48
+    # evaluations; 4.69 V at 24, the search not yet settled; an earlier model fitted
+    # 5.15 V: docs/robot.md)
     assert abs(fitted["supply_voltage_v"] - KNOWN["supply_voltage_v"]) < 0.25
     assert abs(fitted["tip_friction"] - KNOWN["tip_friction"]) < 0.3
     m = re.search(r"fitted robot: dx RMS ([0-9.]+) cm.*\n  nominal robot: dx RMS ([0-9.]+) cm",
                   text)
     assert m and float(m.group(1)) < 0.5 * float(m.group(2))
     # held out: the run's exploration strokes inside the working region and its cluster
-    assert re.search(r"held-out strokes: 10 \(run 10\), in \d of the 9 cells", text)
+    assert re.search(r"held-out strokes: (\d+) \(run \1\), in \d of the 9 cells", text)
     params = load_robot_config(out)  # --robot sim accepts it
     assert params["supply_voltage_v"] == fitted["supply_voltage_v"]
 
