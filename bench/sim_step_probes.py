@@ -45,6 +45,9 @@ SETTINGS: dict[str, tuple[float, int, dict]] = {
     "Euler 0.25 ms while the tip is near the floor, RK4 2 ms in the air":
         (2.5e-4, 8, {"integrator": 0, "air_integrator": 1}),
     "RK4 0.5 ms while the tip is near the floor, 4 ms in the air": (5e-4, 8, {}),
+    # against the model now (its own step: Euler 0.25 ms, RK4 2 ms in the air)
+    "Euler 0.125 ms while the tip is near the floor, RK4 2 ms in the air":
+        (1.25e-4, 16, {"integrator": 0, "air_integrator": 1}),
 }
 
 
@@ -139,8 +142,8 @@ def main() -> None:
     res = dict(zip([(n, v) for n, v, _ in jobs], run_jobs(run, jobs, args.jobs, args.ray)))
     total_f = sum(n_fail.values())
     total_c = sum(len(strokes[v]) - n_fail[v] for v in robots)
-    print(f"{total_f} strokes that fail at RK4 1 ms and {total_c} passing ones (control), "
-          f"{len(robots)} robots\n")
+    print(f"{total_f} strokes that fail at the model's step (the --save file's) and "
+          f"{total_c} passing ones (control), {len(robots)} robots\n")
     print("| setting | of the failing: failing | of the control: failing | CPU ms per "
           "stroke at the setting's step |")
     print("|---|---:|---:|---:|")
