@@ -8,7 +8,9 @@ performed at the setting's step and at half of it, from the settled home pose.
 A stroke fails as in sim_timestep.py (dx within max(2 %, 0.05 cm), heading within 0.2
 deg, of the half step's). Prints per setting: failing of the strokes that failed, failing
 of the control sample, and CPU ms per stroke at the setting's step (the cost; the control
-strokes and the failing ones together).
+strokes and the failing ones together). Every setting but "as is" names its integrator:
+the model's own was `RK4` 1 ms (2 ms in the air) before 2026-12-17, the probes of then
+are run again as they were.
 """
 
 from __future__ import annotations
@@ -26,26 +28,31 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 #: name -> (physics step s, steps taken as one in the air, changes to the model)
 SETTINGS: dict[str, tuple[float, int, dict]] = {
-    "as is: RK4 1 ms, 2 ms in the air": (1e-3, 2, {}),
-    "RK4 0.5 ms while the tip is near the floor, 2 ms in the air": (5e-4, 4, {}),
-    "implicitfast 0.5 ms, 1 ms in the air": (5e-4, 2, {"integrator": 3}),
-    "noslip_iterations 10": (1e-3, 2, {"noslip_iterations": 10}),
-    "solver tolerance 1e-12, 500 iterations": (1e-3, 2, {"tolerance": 1e-12,
+    "as is: Euler 0.25 ms while the tip is near the floor, RK4 2 ms in the air":
+        (2.5e-4, 8, {}),
+    # the model before 2026-12-17 (RK4 1 ms, 2 ms in the air), and changes to it
+    "RK4 1 ms, 2 ms in the air (the model before)": (1e-3, 2, {"integrator": 1}),
+    "RK4 0.5 ms while the tip is near the floor, 2 ms in the air":
+        (5e-4, 4, {"integrator": 1}),
+    "implicitfast 0.5 ms, 1 ms in the air": (5e-4, 2, {"integrator": 3, "air_integrator": 3}),
+    "noslip_iterations 10": (1e-3, 2, {"integrator": 1, "noslip_iterations": 10}),
+    "solver tolerance 1e-12, 500 iterations": (1e-3, 2, {"integrator": 1, "tolerance": 1e-12,
                                                          "iterations": 500}),
-    "pyramidal cone": (1e-3, 2, {"cone": 0}),
-    "tip solref 3 ms (stiffer)": (1e-3, 2, {"tip_solref": 0.003}),
-    "tip solref 12 ms (softer)": (1e-3, 2, {"tip_solref": 0.012}),
-    "tip solimp 0.95 0.99 0.001 (harder)": (1e-3, 2, {"tip_solimp": (0.95, 0.99, 0.001)}),
+    "pyramidal cone": (1e-3, 2, {"integrator": 1, "cone": 0}),
+    "tip solref 3 ms (stiffer)": (1e-3, 2, {"integrator": 1, "tip_solref": 0.003}),
+    "tip solref 12 ms (softer)": (1e-3, 2, {"integrator": 1, "tip_solref": 0.012}),
+    "tip solimp 0.95 0.99 0.001 (harder)": (1e-3, 2, {"integrator": 1,
+                                                      "tip_solimp": (0.95, 0.99, 0.001)}),
     "implicitfast 0.5 ms while the tip is near the floor, RK4 2 ms in the air":
         (5e-4, 4, {"integrator": 3, "air_integrator": 1}),
     "RK4 0.5 ms while the tip is within 3 mm of the floor, 2 ms in the air":
-        (5e-4, 4, {"clearance_m": 0.003}),
+        (5e-4, 4, {"integrator": 1, "clearance_m": 0.003}),
     "implicitfast 0.25 ms while the tip is near the floor, RK4 2 ms in the air":
         (2.5e-4, 8, {"integrator": 3, "air_integrator": 1}),
     "Euler 0.25 ms while the tip is near the floor, RK4 2 ms in the air":
         (2.5e-4, 8, {"integrator": 0, "air_integrator": 1}),
-    "RK4 0.5 ms while the tip is near the floor, 4 ms in the air": (5e-4, 8, {}),
-    # against the model now (its own step: Euler 0.25 ms, RK4 2 ms in the air)
+    "RK4 0.5 ms while the tip is near the floor, 4 ms in the air":
+        (5e-4, 8, {"integrator": 1}),
     "Euler 0.125 ms while the tip is near the floor, RK4 2 ms in the air":
         (1.25e-4, 16, {"integrator": 0, "air_integrator": 1}),
 }
