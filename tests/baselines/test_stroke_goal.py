@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from fake_robots import FormulaRobot
 from onearm.baselines import LEARNERS
 from onearm.baselines.common import (
     CONFIRM_CENTRE,
@@ -27,34 +28,22 @@ from onearm.robots.base import Outcome
 GOAL = StrokeGoal(4.0, 0.5, 5.0)
 
 
-class PlaneRobot:
+class PlaneRobot(FormulaRobot):
     """dx = 8 cm x (mean of the two angles' fractions of 0..180 deg), heading 0; each
     stroke 1.5 s. ``readings`` (a list of dx values) replaces the next measurements."""
 
-    n_servos = 2
-    limits_deg = np.array([[0.0, 180.0], [0.0, 180.0]])
+    duration_s = 1.5
 
     def __init__(self, readings=()):
         self.readings = list(readings)
         self.calls = 0
 
-    def perform(self, angles_deg) -> Outcome:
+    def motion(self, a):
         self.calls += 1
-        a = np.asarray(angles_deg, dtype=float)
         dx = 8.0 * float(np.mean(a / 180.0))
         if self.readings:
             dx = self.readings.pop(0)
-        return Outcome(a, dx_cm=dx, dy_cm=0.0, dheading_deg=0.0, true_dx_cm=dx,
-                       true_dy_cm=0.0, true_dheading_deg=0.0, duration_s=1.5)
-
-    def get_state(self):
-        return {}
-
-    def set_state(self, state):
-        pass
-
-    def close(self):
-        pass
+        return dx, 0.0
 
 
 def _o(dx, dh=0.0):

@@ -13,8 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "bench"))
 
 import crawl_learning as cl  # noqa: E402  (bench/, not a package)
-
-from onearm.robots.base import Outcome  # noqa: E402
+from fake_robots import FormulaRobot  # noqa: E402  (tests/)
 
 #: The rows and their streams' order before the rule rows were added (their results stay
 #: comparable only if these indices hold).
@@ -27,31 +26,18 @@ EARLIER = [
     "onearm from the user's start, no exploration (tuned)"]
 
 
-class SlopeRobot:
+class SlopeRobot(FormulaRobot):
     """dx = 8 cm x (mean of the two angles' fractions of 0..180 deg), heading -3 deg x the
     shoulder's fraction; 1.2 s a stroke. Records every command it is given."""
 
-    n_servos = 2
-    limits_deg = np.array([[0.0, 180.0], [0.0, 180.0]])
+    duration_s = 1.2
 
     def __init__(self):
         self.commands = []
 
-    def perform(self, angles_deg) -> Outcome:
-        a = np.asarray(angles_deg, dtype=float)
+    def motion(self, a):
         self.commands.append(a)
-        dx, dh = 8.0 * float(np.mean(a / 180.0)), -3.0 * float(a[0] / 180.0)
-        return Outcome(a, dx_cm=dx, dy_cm=0.0, dheading_deg=dh, true_dx_cm=dx,
-                       true_dy_cm=0.0, true_dheading_deg=dh, duration_s=1.2)
-
-    def get_state(self):
-        return {}
-
-    def set_state(self, state):
-        pass
-
-    def close(self):
-        pass
+        return 8.0 * float(np.mean(a / 180.0)), -3.0 * float(a[0] / 180.0)
 
 
 def test_the_rule_rows_have_as_many_candidates_as_every_tuned_peer():
