@@ -46,9 +46,11 @@ def bests(rows, tol: float) -> dict[str, tuple]:
 
 def soft(r, tol: float) -> float:
     """The benchmark's quality of a stroke (cm): ``true_value`` on a row."""
-    from onearm.baselines.common import HEADING_COST_CM_PER_DEG
+    from types import SimpleNamespace
 
-    return r[2] - HEADING_COST_CM_PER_DEG * max(0.0, abs(r[3]) - tol)
+    from onearm.baselines.common import true_value
+
+    return true_value(SimpleNamespace(true_dx_cm=r[2], true_dheading_deg=r[3]), tol)
 
 
 def main(argv=None) -> int:
