@@ -8,6 +8,7 @@ importing the module, so collection stays cheap and the Pi install never loads M
 
 import importlib.util
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -15,6 +16,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("MPLBACKEND", "Agg")
+# Ctrl-C as in a terminal, for the tests of stopping (in this process and in the runs it
+# starts, which inherit an ignored SIGINT): a suite started in the background (nohup, a
+# shell's `&`) inherits SIGINT ignored, and then no Ctrl-C would ever arrive
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def onearm_cmd() -> list[str]:
