@@ -65,3 +65,13 @@ def test_rotations_equal_the_step_by_step_product():
         want.append(R)
     assert np.array_equal(_rotations(gyro, dt), np.array(want))
     assert _rotations(gyro[:1], dt).shape == (1, 3, 3)
+
+
+def test_site_rotation_is_the_matrix_product_and_the_same_for_one_row_or_many():
+    from onearm.robots.sim.physics import _times
+
+    rng = np.random.default_rng(2)
+    rows, m = rng.normal(size=(40, 3)), rng.normal(size=(3, 3))
+    many = _times(rows, m)
+    assert np.allclose(many, rows @ m, rtol=0, atol=1e-14)
+    assert all(_times(rows[i:i + 1], m).tobytes() == many[i].tobytes() for i in range(40))

@@ -134,6 +134,15 @@ def _yaw(q) -> float:
 
 
 
+def _times(rows: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``rows @ m`` for (n, 3) rows and a 3x3 ``m``, each row's sums taken in one fixed
+    order (elementwise, no BLAS), so a row's result is the same to the bit however many
+    rows are given: a matrix product's kernel may sum in another order for one row than
+    for forty, which moved readings by an ulp between :meth:`SimPhysics.read_imu` and
+    :meth:`SimPhysics.imu_samples` on some CPUs."""
+    return rows[:, :1] * m[0] + rows[:, 1:2] * m[1] + rows[:, 2:3] * m[2]
+
+
 def _rot_vec_quat(v: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Rows of ``v`` (n, 3) rotated by the unit quaternions ``q`` (n, 4, wxyz): MuJoCo's
     ``mju_rotVecQuat`` for many rows at once, its arithmetic in its order (so the results
@@ -402,7 +411,7 @@ class SimPhysics:
         f_body = _rot_vec_quat(f, quat * np.array([1.0, -1.0, -1.0, -1.0]))
         w_body = vel[:, 3:6].copy()
         if self._site_rotated:
-            f_body, w_body = f_body @ self._site_R, w_body @ self._site_R
+            f_body, w_body = _times(f_body, self._site_R), _times(w_body, self._site_R)
         self._ready.append((f_body, w_body))
 
     def imu_samples(self) -> tuple[np.ndarray, np.ndarray]:
