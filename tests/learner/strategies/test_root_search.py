@@ -12,6 +12,8 @@ from onearm.learner.strategies.base import Generation
 from onearm.learner.strategies.root_search import (
     DEAD,
     DX,
+    EDGE_AIM,
+    EDGES,
     FAR_ENDS,
     HEADING,
     HOME,
@@ -291,7 +293,7 @@ def cliff(u, at=0.7, below=2.0, above=6.0):
 
 #: The most strokes a search can make with no confirmation (``search_on``): a line is
 #: given up after ``LINE_STROKES``, and there are the lines and the longest far end again.
-NO_CONFIRM_BOUND = (len(FAR_ENDS) + 1) * LINE_STROKES
+NO_CONFIRM_BOUND = (len(FAR_ENDS) + len(EDGES) + 1) * LINE_STROKES
 
 
 def test_a_jump_across_the_request_on_every_line_ends_cannot_reach_saying_so():
@@ -387,6 +389,54 @@ def test_the_new_state_is_written_only_when_it_is_needed_and_read_back():
     assert RootState.from_json(d) == s.s
 
 
+# -- the box's edge, after the lines ---------------------------------------------------------
+def near_limit(u, turn=0.9):
+    """A robot whose farthest strokes lie on the elbow's upper edge, as the simulated
+    robots' do: dx rises with both servos (11 cm at the first line's far end (0.85, 1), 8
+    at the second's (0.7, 1), 6.4 at the third's), the heading with dx and more with the
+    shoulder: a request of 9.5 cm turns -4.8 deg on the first line and on the diagonal
+    -5.6, too much for the confirmation, and -4.3 on the edge (shoulder 0.775)."""
+    dx = 11.0 * max(0.0, u[1] - 0.45) / 0.55 * (u[0] - 0.3) / 0.55
+    return dx, -0.5 * turn * dx * (u[0] / 0.775) ** 2
+
+
+def test_a_request_every_line_misses_is_held_on_the_box_edge():
+    search = RootSearch(9.5, 0.5, 5.0)
+    made, u = search_on(near_limit, search)
+    dx, dh = near_limit(u)
+    assert u is not None and search._on_edge() and search.s.lines[-1] == [
+        *EDGES[0][0], *EDGES[0][1]]
+    assert abs(dx - 9.5) <= TARGET_CENTRE * 0.5 and abs(dh) <= LIMIT_CENTRE * 5.0
+    assert u[1] == pytest.approx(0.998) and 0.7 < u[0] < 0.85  # between two far ends
+    assert len(made) <= 12
+    assert RootState.from_json(search.s.to_json()) == search.s  # its line in the records
+
+
+def test_an_edge_that_turns_too_much_at_the_request_is_held_a_little_short():
+    # 0.96 of the turn above: -4.6 deg at 9.5 cm on the edge, -4.4 at 9.35
+    robot = lambda u: near_limit(u, turn=0.9 * 4.6 / 4.28)  # noqa: E731
+    search = RootSearch(9.5, 0.5, 5.0)
+    made, u = search_on(robot, search)
+    dx, dh = robot(u)
+    assert u is not None and search._on_edge()
+    assert 9.5 - TARGET_CENTRE * 0.5 <= dx < 9.5 and abs(dh) <= LIMIT_CENTRE * 5.0
+    assert search._aim() == pytest.approx(9.5 - EDGE_AIM * TARGET_CENTRE * 0.5)
+    assert any(abs(p[1] - 9.5) <= 0.5 and abs(p[2]) > 4.5 for p in search.s.points)
+
+
+def test_an_edge_too_short_for_the_request_is_not_searched_nor_kept():
+    # what the far ends on the edge make (8 cm) is less than half of 30: no stroke there,
+    # and the state's lines are the lines from home (a run's records as before the edge)
+    search = RootSearch(30.0, 0.5, 5.0)
+    made, u = search_on(ramp, search)
+    assert u is None and search.s.lines == [list(f) for f in FAR_ENDS]
+    assert len(made) == len(FAR_ENDS) + 1  # each far end, the longest again
+
+
+def test_the_turn_has_no_edge():
+    assert HEADING.edges == () and DX.edges == EDGES
+
+
 # -- the same in the loop, with the confirmation's repeats ----------------------------------
 class LineRobot:
     """A robot on a line's terms for the loop (servo angles / 180 deg are the strokes of
@@ -420,7 +470,7 @@ class LineRobot:
 #: The most strokes a run of the search makes with --confirm 2: LINE_STROKES on a line,
 #: and the last generation's stroke and its two repeats (at most four, an unmeasurable
 #: repeat made again), over the lines and the longest far end again.
-BOUND = (len(FAR_ENDS) + 1) * (LINE_STROKES + 2 * 2)
+BOUND = (len(FAR_ENDS) + len(EDGES) + 1) * (LINE_STROKES + 2 * 2)
 
 
 def loop_run(tmp_path, respond, generations=400):
@@ -484,3 +534,59 @@ def test_a_line_read_four_times_as_noisily_as_the_sims_is_not_taken_for_a_jump(t
         last = json.loads((tmp_path / str(seed) / "r" / "networks.jsonl")
                           .read_text().splitlines()[-1])
         assert "jump" not in [k for k, _ in last["after"]["root"].get("given_up", [])]
+
+
+class BoxRobot(LineRobot):
+    """A robot on the box's terms: ``respond(u)`` of the stroke u = angles / 180 deg."""
+
+    def perform(self, angles_deg):
+        a = np.asarray(angles_deg, dtype=float)
+        self.strokes += 1
+        dx, dh = self.respond(a / 180.0)
+        return Outcome(a, dx_cm=dx, dy_cm=0.0, dheading_deg=dh, true_dx_cm=dx,
+                       true_dy_cm=0.0, true_dheading_deg=dh)
+
+
+@pytest.mark.parametrize("stop_at", [None, 8])
+def test_the_loop_holds_a_request_near_the_limit_on_the_edge_and_resumes_there(
+        tmp_path, stop_at):
+    # 9.5 cm on near_limit: every line misses it; the run ends converged on the elbow's
+    # upper edge, and a run stopped on the edge and resumed ends the same
+    from onearm.angles import AngleMap
+    from onearm.config import RunConfig
+    from onearm.learner.loop import train
+
+    def run(generations, resume=False):
+        cfg = RunConfig(task="crawl", required_dx_cm=9.5, max_generations=generations)
+        return train(None if resume else cfg, tmp_path / "r", resume=resume,
+                     extend={"max_generations": 200} if resume else None,
+                     parts=(AngleMap((0.0, 0.0), (180.0, 180.0)), BoxRobot(near_limit),
+                            Crawl(9.5, 0.5, 5.0)))
+
+    if stop_at:  # stopped once the lines were given up: the next stroke the edge's
+        import json
+
+        first = run(stop_at)
+        last = json.loads((tmp_path / "r" / "networks.jsonl").read_text().splitlines()[-1])
+        assert first.status != "converged" and last["after"]["root"]["lines"][-1] == [
+            *EDGES[0][0], *EDGES[0][1]]
+    res = run(200, resume=bool(stop_at))
+    assert res.status == "converged" and res.trials <= BOUND
+    u = np.asarray(res.angles_deg) / 180.0
+    dx, dh = near_limit(u)
+    assert u[1] > 0.99 and abs(dx - 9.5) <= 0.25 and abs(dh) <= 4.5
+    assert res.trials == 11  # 8 strokes on the lines, one on the edge, its 2 repeats
+
+
+def test_an_edge_is_searched_beside_its_longest_stroke_until_the_gaps_are_narrow():
+    search = RootSearch(9.5, 0.5, 5.0)
+    search.s.lines.append([*EDGES[0][0], *EDGES[0][1]])
+    search.s.far_dx.append(None)
+    search.s.line = len(search.s.lines) - 1
+    t = search._edge_t
+    assert t([(0.0, -3.0), (0.5, -1.0), (1.0, -2.0)], []) == 0.75  # a peak: towards the corner
+    assert t([(0.0, -3.0), (0.5, -1.0), (0.75, -2.0), (1.0, -2.5)], []) == 0.25
+    assert t([(0.5, -1.0), (0.75, -0.7), (0.875, -0.6), (1.0, -0.5)], []) is None
+    assert t([(0.0, -4.0)], []) == 0.5 and t([(0.0, -5.0)], []) is None  # 4.5 < 9.5 / 2
+    assert t([], [(0.5, 1.0), (1.0, 2.0)]) == 0.25  # all long: towards the origin
+    assert t([], [(0.0, 1.0), (1.0, 2.0)]) is None  # long at the origin: none shorter

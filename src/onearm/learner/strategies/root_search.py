@@ -13,6 +13,11 @@ taken the request's way (``|A|`` and ``sign(A) * heading`` for a turn). Strokes 
 ``DEAD`` along a line barely move the robot, so ``(DEAD, -R)`` stands for a short stroke
 not made, until a measured one replaces it.
 
+When every line from home misses the request (short of it, or turning more than the
+heading tolerance at it), the crawl searches the servo box's edge (:data:`EDGES`: the
+elbow's upper edge, where a robot's farthest strokes within the heading tolerance lie)
+from the far ends measured on it, before it gives up: a request near the robot's limit.
+
 Every run of the search ends. A line is given up when its far end is short of the
 request, when it turns too much at the request (the crawl), when its quantity jumps across
 the request (:meth:`RootSearch._jump`: strokes short and long of it, each beyond the
@@ -21,10 +26,11 @@ no stroke of the line is within tolerance), or after ``LINE_STROKES`` strokes on
 measured or not, confirmation repeats included (its readings scatter too much for a
 confirmation to pass, or a stroke's repeats fail it over and over). A line's strokes stop
 at ``LINE_STROKES`` but for the last generation's, which a confirmation of ``n`` repeats
-makes up to ``1 + 2 n`` strokes long (an unmeasurable repeat is made again); with L lines
-and the longest far end made once more after them, a run of the search makes at most
-``(L + 1) (LINE_STROKES + 2 n)`` strokes: 80 with the four lines and ``--confirm 2`` (96
-with ``--init-network``'s line through its stroke), then ends converged or
+makes up to ``1 + 2 n`` strokes long (an unmeasurable repeat is made again); with L lines,
+E edges and the longest far end made once more after them, a run of the search makes at
+most ``(L + E + 1) (LINE_STROKES + 2 n)`` strokes: 96 for the crawl, with its four lines,
+one edge and ``--confirm 2`` (112 with ``--init-network``'s line through its stroke; 80
+for the turn, which has no edge), then ends converged or
 ``cannot_reach``, :meth:`RootSearch.why` saying why when a jump or ``LINE_STROKES`` gave
 a line up.
 """
@@ -55,6 +61,28 @@ FAR_ENDS = ((0.85, 1.0), (0.7, 1.0), (1.0, 0.7), (1.0, 1.0))
 #: build, 0.61-0.63 against 0.53-0.55 on variants 1 and 3), whose strokes the crawl makes
 #: (0.56 deg/cm at 4 cm): ``onearm reach`` steers by the difference of the two.
 TURN_FAR_ENDS = ((1.0, 1.0), (0.85, 1.0), (1.0, 0.7), (0.7, 1.0))
+#: The crawl's segments along the box's edges, searched after its lines (origin, end,
+#: fractions of each servo's range): the elbow's upper edge from the second line's far end
+#: to the corner, through the first line's. On the tuning robots a robot's farthest stroke
+#: within the heading tolerance lies there (the shoulder at 0.8 to 1.0 of its range), and
+#: a request near the robot's limit that every line from home misses, short or turning
+#: too much at it, is often within the tolerance there (tuning robot 700003: 8.4 cm,
+#: -4.4 deg at the shoulder's 0.8, where its first line turned -4.6 deg).
+EDGES = (((0.7, 1.0), (1.0, 1.0)),)
+#: Where an edge's search aims once a stroke on it within the request's tolerance turned
+#: too much: this fraction of the confirmation's centre (``TARGET_CENTRE`` of the
+#: tolerance) short of the request, where the stroke turns less and its mean can still
+#: pass. A request near a robot's limit lies where the heading nears its bound: at 0.9 of
+#: its farthest stroke within 5 deg the heading is about the confirmation's 4.5 deg.
+EDGE_AIM = 0.6
+#: An edge is given up, its strokes all short (or all long) of the request, once the gaps
+#: next to its longest stroke (its shortest) are no wider than this (a fraction of it;
+#: 0.125 of the elbow's upper edge is 6.75 deg of the shoulder).
+EDGE_GAP = 0.125
+#: An edge whose longest stroke known (its far ends measured on the lines, its own
+#: strokes) makes less than this fraction of the request is given up: the lines' far ends
+#: on it tell that the request is beyond the robot (a request of 30 cm where they make 8).
+EDGE_REACH = 0.5
 #: Fraction of a line from home below which a stroke barely moves the robot (the tuning
 #: robots' landscape: dx < 0.3 cm there on every line of ``FAR_ENDS``).
 DEAD = 0.45
@@ -90,7 +118,8 @@ class Quantity:
     deg), the far ends of the lines it tries, in order (fractions of each servo's range),
     and how much of it a typical robot makes at the first one (``typical_far``, the
     quantity's unit), which places the first stroke from nothing; ``label`` and ``unit``
-    name it in the reason a run gives up."""
+    name it in the reason a run gives up; ``edges``: segments along the servo box's edges
+    (origin, end) searched once every line from home has been given up (``EDGES``)."""
 
     name: str
     index: int
@@ -98,10 +127,11 @@ class Quantity:
     typical_far: float
     label: str
     unit: str
+    edges: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = ()
 
 
 #: The crawl's forward distance, cm.
-DX = Quantity("dx_cm", 0, FAR_ENDS, TYPICAL_FAR_CM, "dx", "cm")
+DX = Quantity("dx_cm", 0, FAR_ENDS, TYPICAL_FAR_CM, "dx", "cm", EDGES)
 #: The turn's heading change, degrees (counter-clockwise +).
 HEADING = Quantity("dheading_deg", 1, TURN_FAR_ENDS, TYPICAL_FAR_DEG, "heading change",
                    "deg")
@@ -231,8 +261,46 @@ class RootSearch:
     def stroke(self, t: float | None = None) -> np.ndarray:
         """The stroke at ``t`` (default: the one proposed) on the current line."""
         t = self.s.t if t is None else t
-        home, far = np.asarray(HOME), np.asarray(self.s.lines[self.s.line])
+        home, far = self._ends()
         return np.clip(home + t * (far - home), MARGIN, 1 - MARGIN)
+
+    def _ends(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Line ``k``'s (default: the current one's) origin and far end: home and its far
+        end, or an edge's two ends (a line of four values, :data:`EDGES`)."""
+        v = self.s.lines[self.s.line if k is None else k]
+        return ((np.asarray(v[:2]), np.asarray(v[2:])) if len(v) == 4
+                else (np.asarray(HOME), np.asarray(v)))
+
+    def _on_edge(self) -> bool:
+        """Whether the current line is a segment of the box's edge (not from home)."""
+        return len(self.s.lines[self.s.line]) == 4
+
+    def _aim(self) -> float:
+        """The quantity the search roots on the current line: the request, or on an edge
+        on which a stroke within its tolerance turned too much, ``EDGE_AIM`` of the
+        confirmation's centre short of it (where the edge turns less)."""
+        if self._on_edge() and self.htol is not None and any(
+                abs(self._q(p[1:]) - self.D) <= self.tol
+                and abs(self._bounded(p[1:])) > LIMIT_CENTRE * self.htol
+                for p in self.s.points):
+            return self.D - EDGE_AIM * TARGET_CENTRE * self.tol
+        return self.D
+
+    def _anchors(self) -> list[tuple[float, float, float]]:
+        """On an edge: (t, g, nan) of every far end measured on an earlier line that lies
+        on it (its mean ``g``), standing for strokes made there; [] on a line from home."""
+        if not self._on_edge():
+            return []
+        o, f = self._ends()
+        out = []
+        for k, q in enumerate(self.s.far_dx):
+            if q is None or k == self.s.line or len(self.s.lines[k]) == 4:
+                continue
+            p = np.asarray(self.s.lines[k]) - o
+            t = float(np.dot(p, f - o) / np.dot(f - o, f - o))
+            if -1e-9 <= t <= 1 + 1e-9 and np.linalg.norm(p - t * (f - o)) < 1e-6:
+                out.append((t, q - self._aim(), math.nan))
+        return out
 
     def _curve(self) -> list[tuple[float, float, float]]:
         """The current line's strokes: (t, mean g, mean bounded component), strokes less
@@ -243,9 +311,12 @@ class RootSearch:
                 groups[-1].append(p)
             else:
                 groups.append([p])
-        return [(float(np.mean([p[0] for p in g])),
-                 float(np.mean([self._q(p[1:]) for p in g])) - self.D,
+        aim = self._aim()
+        made = [(float(np.mean([p[0] for p in g])),
+                 float(np.mean([self._q(p[1:]) for p in g])) - aim,
                  float(np.mean([self._bounded(p[1:]) for p in g]))) for g in groups]
+        return sorted(made + [a for a in self._anchors()
+                              if all(abs(a[0] - m[0]) >= SAME for m in made)])
 
     def measured(self, readings: list[tuple[float, float]]) -> np.ndarray | None:
         """The measured (dx cm, heading deg) of the stroke proposed (and its repeats):
@@ -263,21 +334,28 @@ class RootSearch:
         if t >= 1 - 1e-9:
             self.s.far_dx[self.s.line] = q
         if (self.htol is not None and abs(q - self.D) <= self.tol
-                and abs(other) > LIMIT_CENTRE * self.htol):
+                and abs(other) > LIMIT_CENTRE * self.htol
+                and (not self._on_edge() or q < self.D - TARGET_CENTRE * self.tol)):
             # this line turns too much at this distance for a confirmed stroke: one
-            # that turns less per cm
+            # that turns less per cm (on an edge, shorter strokes of it, unless this
+            # one is already short of the centre)
             return self._next_line(turns_less=True)
-        if t >= 1 - 1e-9 and q < self.D - TARGET_CENTRE * self.tol:
+        if t >= 1 - 1e-9 and q < self.D - TARGET_CENTRE * self.tol and not self._on_edge():
             return self._next_line()  # the most this line gives is short of a confirmed stroke
         jump, used = self._jump(), self._used_up()
         if jump or used:
             return self._give_up("jump" if jump else "strokes", jump or used)
-        self.s.t = self._next_t()
+        t = self._next_t()
+        if t is None:  # an edge whose strokes all fall short (or long) of the request
+            return self._next_line()
+        self.s.t = t
         return self.stroke()
 
     def _far(self) -> str:
         """The current line, by its far end (fractions of each servo's range)."""
-        return "(" + ", ".join(f"{v:g}" for v in self.s.lines[self.s.line]) + ")"
+        v = self.s.lines[self.s.line]
+        ends = ["(" + ", ".join(f"{x:g}" for x in v[i:i + 2]) + ")" for i in range(0, len(v), 2)]
+        return ends[0] if len(ends) == 1 else f"{ends[1]} along the box's edge from {ends[0]}"
 
     def _jump(self) -> str:
         """Why the current line is given up if its quantity jumps across the request; ""
@@ -361,22 +439,43 @@ class RootSearch:
         return "; ".join(parts)
 
     def _next_line(self, turns_less: bool = False) -> np.ndarray | None:
-        """Give the current line up: the next line (with ``turns_less``, the next of a
-        smaller shoulder share) at the same t; after the last, the longest far end
-        measured short once more; None when that was done (or no far end was short:
-        the lines turned too much)."""
+        """Give the current line up: the next line from home (with ``turns_less``, the
+        next of a smaller shoulder share) at the same t; after the last, the quantity's
+        next edge (:data:`EDGES`), when far ends measured on the lines lie on it and do
+        not tell it cannot make the request (:meth:`_edge_t`); then the longest far end
+        measured short once more; None when that was done (or, with ``turns_less`` or
+        when no far end was short, at once: the lines turned too much)."""
         if self.s.far_twice:
             return None
-        share = shoulder_share(self.s.lines[self.s.line])
-        later = [k for k in range(self.s.line + 1, len(self.s.lines))
-                 if not turns_less or shoulder_share(self.s.lines[k]) < share - 1e-9]
-        if turns_less and not later:
-            return None
+        later = []
+        if not self._on_edge():
+            share = shoulder_share(self.s.lines[self.s.line])
+            later = [k for k in range(self.s.line + 1, len(self.s.lines))
+                     if len(self.s.lines[k]) == 2
+                     and (not turns_less or shoulder_share(self.s.lines[k]) < share - 1e-9)]
         if later:
             self.s.line = later[0]
             self.s.points, self.s.unmeasured = [], 0
             self.s.t = float(np.clip(self.s.t, DEAD, 1.0))
             return self.stroke()
+        edge = [e for e in self.quantity.edges
+                if [*map(float, e[0]), *map(float, e[1])] not in self.s.lines]
+        if edge:  # every line from home given up: the box's next edge, from its far ends
+            back = self.s.line
+            self.s.lines.append([*map(float, edge[0][0]), *map(float, edge[0][1])])
+            self.s.far_dx.append(None)
+            self.s.line, self.s.points, self.s.unmeasured = len(self.s.lines) - 1, [], 0
+            t = self._next_t() if self._anchors() else None
+            if t is not None:
+                self.s.t = t
+                return self.stroke()
+            # nothing measured on it, or what was tells it cannot make the request: not
+            # searched, and left out of the state (its records as if it did not exist)
+            self.s.lines.pop()
+            self.s.far_dx.pop()
+            self.s.line = back
+        if turns_less:
+            return None
         short = [(v, k) for k, v in enumerate(self.s.far_dx)
                  if v is not None and v < self.D - TARGET_CENTRE * self.tol]
         if not short:
@@ -386,10 +485,13 @@ class RootSearch:
         self.s.unmeasured = 0
         return self.stroke()
 
-    def _next_t(self) -> float:
+    def _next_t(self) -> float | None:
+        """The next t on the current line (None: give the edge up, :meth:`_edge_t`)."""
         curve = self._curve()
         neg = [(t, g) for t, g, _ in curve if g < 0]
         pos = [(t, g) for t, g, _ in curve if g >= 0]
+        if self._on_edge() and not (neg and pos):
+            return self._edge_t(neg, pos)
         if neg and pos:  # bracketed: between the highest short and the lowest long below it
             hi = min(pos)
             below = [p for p in neg if p[0] < hi[0]]
@@ -410,6 +512,33 @@ class RootSearch:
         if b[1] <= a[1]:
             return 1.0
         return self._secant(a, b, pts[-1][0], 1.0)
+
+    def _edge_t(self, neg, pos) -> float | None:
+        """The next t on an edge while no strokes on both sides of the request are known
+        (an edge has no dead zone and need not rise): the middle of the wider gap next to
+        the longest stroke known, of the one towards the corner when they are as wide (dx
+        rises towards it), or, when all are long, the middle of the gap below the shortest
+        (towards the origin), the edge's ends bounding the gaps;
+        None (give the edge up) once both gaps are ``EDGE_GAP`` wide or less, or when the
+        longest is short of ``EDGE_REACH`` of the request. Something is known: an edge is
+        searched only from far ends measured on it (:meth:`_next_line`)."""
+        known = neg or pos
+        if not known:
+            return 0.5
+        best = max(neg, key=lambda p: (p[1], p[0])) if neg else min(pos, key=lambda p: p[1])
+        if neg and best[1] + self._aim() < EDGE_REACH * self.D:
+            return None
+        ts = sorted({0.0, 1.0, *(t for t, _ in known)})
+        k = ts.index(best[0])
+        sides = [(ts[k - 1] if k else None, best[0])]
+        if neg:
+            sides.append((best[0], ts[k + 1] if k + 1 < len(ts) else None))
+        gaps = [(a, b) for a, b in sides
+                if a is not None and b is not None and b - a > EDGE_GAP + 1e-9]
+        if not gaps:
+            return None
+        a, b = max(gaps, key=lambda ab: (round(ab[1] - ab[0], 9), ab[0]))
+        return 0.5 * (a + b)
 
     def _secant(self, a, b, lo: float, hi: float) -> float:
         """The secant of points ``a``, ``b`` (t, g) through g = 0, within [lo, hi]; a
