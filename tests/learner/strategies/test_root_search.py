@@ -292,8 +292,10 @@ def cliff(u, at=0.7, below=2.0, above=6.0):
 
 
 #: The most strokes a search can make with no confirmation (``search_on``): a line is
-#: given up after ``LINE_STROKES``, and there are the lines and the longest far end again.
+#: given up after ``LINE_STROKES``, and there are the lines, the edges and the longest far
+#: end again (the crawl's; the turn has no edge).
 NO_CONFIRM_BOUND = (len(FAR_ENDS) + len(EDGES) + 1) * LINE_STROKES
+TURN_NO_CONFIRM_BOUND = (len(TURN_FAR_ENDS) + 1) * LINE_STROKES
 
 
 def test_a_jump_across_the_request_on_every_line_ends_cannot_reach_saying_so():
@@ -345,8 +347,9 @@ def test_a_falling_jump_gives_the_line_up_too():
 
 def test_a_turn_that_jumps_across_the_request_names_the_heading_change():
     search = RootSearch(-4.0, 0.5, None, quantity=HEADING)
-    made, u = search_on(lambda u: (cliff(u)[0], -cliff(u)[0]), search, n=NO_CONFIRM_BOUND)
-    assert u is None
+    made, u = search_on(lambda u: (cliff(u)[0], -cliff(u)[0]), search,
+                        n=TURN_NO_CONFIRM_BOUND)
+    assert u is None and len(made) <= TURN_NO_CONFIRM_BOUND
     assert search.why().startswith("its heading change jumps across the requested -4 deg "
                                    "on the lines to (1, 1) (from -2.00 to -6.00 deg")
 
@@ -590,3 +593,27 @@ def test_an_edge_is_searched_beside_its_longest_stroke_until_the_gaps_are_narrow
     assert t([(0.0, -4.0)], []) == 0.5 and t([(0.0, -5.0)], []) is None  # 4.5 < 9.5 / 2
     assert t([], [(0.5, 1.0), (1.0, 2.0)]) == 0.25  # all long: towards the origin
     assert t([], [(0.0, 1.0), (1.0, 2.0)]) is None  # long at the origin: none shorter
+
+
+def test_a_far_end_through_a_given_stroke_is_an_anchor_of_the_edge_it_lies_on():
+    # --init-network's line leaves the box MARGIN inside its top edge: its far end is a
+    # stroke of the elbow's upper edge, and counts as one made there
+    search = RootSearch(9.5, 0.5, 5.0, start=np.array([0.8, 0.9]))
+    far = search.s.lines[0]
+    assert far[1] == pytest.approx(0.998)
+    search.s.far_dx = [9.0, None, None, None, None]
+    search.s.lines.append([*EDGES[0][0], *EDGES[0][1]])
+    search.s.far_dx.append(None)
+    search.s.line = len(search.s.lines) - 1
+    (t, g, _), = search._anchors()
+    assert np.allclose(search.stroke(t), far) and g == pytest.approx(-0.5)
+
+
+def test_an_edge_not_searched_leaves_the_state_as_it_was():
+    # every line turns too much at 9.5 cm and no far end lies on the edge measured: the
+    # edge is not searched, and the last line's strokes stay in the state (its record)
+    search = RootSearch(9.5, 0.5, 5.0)
+    u = search.stroke()
+    while u is not None:
+        u = search.measured([ramp(u, 10.0, turn=1.5)])
+    assert search.s.points and search.s.lines == [list(f) for f in FAR_ENDS]

@@ -160,7 +160,8 @@ def line_far(start: np.ndarray, home: np.ndarray = np.asarray(HOME),
 
 @dataclass
 class RootState:
-    """The root search's state: the lines (their far ends), the current one, the
+    """The root search's state: the lines (their far ends; an edge of :data:`EDGES`, once
+    it is searched, as its two ends, four values), the current one, the
     strokes measured on it ((t, dx cm, heading deg), repeats as further entries), the
     far ends' measured quantity (``far_dx``: the mean ``q`` of :class:`RootSearch`, the
     request's way; the crawl's dx, cm), and the stroke proposed (t); the current line's
@@ -212,14 +213,19 @@ class RootSearch:
     both sides of the request are known, moved a tenth of the bracket off a t already
     measured, else a secant through the two nearest ones (``(DEAD, -R)`` standing for an
     unmade short stroke), clipped to the line. A line is given up when its far end is
-    measured short of the request (it is the most the line gives; after the last line,
-    the longest far end measured short is made once more before the search gives up), or,
+    measured short of the request (it is the most the line gives; after the last line and
+    the quantity's edges, the longest far end measured short is made once more before the
+    search gives up), or,
     with a bound, when a stroke within the request's tolerance has the other component
     beyond ``LIMIT_CENTRE`` of ``bound_tol`` (a confirmed stroke's mean must be within
     it: the next line of a smaller shoulder share, which turns less per cm), or when its
     quantity jumps across the request (:meth:`_jump`), or after ``LINE_STROKES`` strokes
-    on it; the next line starts at the same t. :meth:`why` says why the search gave up,
-    when a jump or ``LINE_STROKES`` had a part in it."""
+    on it; the next line starts at the same t. After the lines from home, an edge of the
+    box (``quantity.edges``) from the far ends measured on it (:meth:`_next_line`,
+    :meth:`_edge_t`): there the far end's rule does not hold, and a stroke that turns too
+    much lowers the aim (:meth:`_aim`) unless it is short of the confirmation's centre.
+    :meth:`why` says why the search gave up, when a jump or ``LINE_STROKES`` had a part
+    in it."""
 
     def __init__(self, required: float, tol: float, bound_tol: float | None,
                  start: np.ndarray | None = None, quantity: Quantity = DX):
@@ -282,24 +288,29 @@ class RootSearch:
         if self._on_edge() and self.htol is not None and any(
                 abs(self._q(p[1:]) - self.D) <= self.tol
                 and abs(self._bounded(p[1:])) > LIMIT_CENTRE * self.htol
-                for p in self.s.points):
-            return self.D - EDGE_AIM * TARGET_CENTRE * self.tol
+                for p in self.s.points):  # any reading, a repeat's too: the confirmation
+            return self.D - EDGE_AIM * TARGET_CENTRE * self.tol  # needs them all within
         return self.D
 
     def _anchors(self) -> list[tuple[float, float, float]]:
-        """On an edge: (t, g, nan) of every far end measured on an earlier line that lies
-        on it (its mean ``g``), standing for strokes made there; [] on a line from home."""
+        """On an edge: (t, g, nan) of every far end measured on an earlier line whose
+        stroke is one of the edge's (both clipped ``MARGIN`` inside the box, as strokes
+        are made: a far end of ``line_far`` lies ``MARGIN`` inside), its mean ``g``
+        standing for a stroke made there; [] on a line from home."""
         if not self._on_edge():
             return []
         o, f = self._ends()
-        out = []
+        aim, out = self._aim(), []
         for k, q in enumerate(self.s.far_dx):
             if q is None or k == self.s.line or len(self.s.lines[k]) == 4:
                 continue
-            p = np.asarray(self.s.lines[k]) - o
-            t = float(np.dot(p, f - o) / np.dot(f - o, f - o))
-            if -1e-9 <= t <= 1 + 1e-9 and np.linalg.norm(p - t * (f - o)) < 1e-6:
-                out.append((t, q - self._aim(), math.nan))
+            end = np.asarray(self.s.lines[k], dtype=float)
+            made = np.clip(end, MARGIN, 1 - MARGIN)
+            for p in (end, made):  # on the edge as given, else as made
+                t = float(np.clip(np.dot(p - o, f - o) / np.dot(f - o, f - o), 0.0, 1.0))
+                if np.linalg.norm(self.stroke(t) - made) < 1e-6:
+                    out.append((t, q - aim, math.nan))
+                    break
         return out
 
     def _curve(self) -> list[tuple[float, float, float]]:
@@ -461,7 +472,7 @@ class RootSearch:
         edge = [e for e in self.quantity.edges
                 if [*map(float, e[0]), *map(float, e[1])] not in self.s.lines]
         if edge:  # every line from home given up: the box's next edge, from its far ends
-            back = self.s.line
+            back = (self.s.line, self.s.points, self.s.unmeasured, self.s.t)
             self.s.lines.append([*map(float, edge[0][0]), *map(float, edge[0][1])])
             self.s.far_dx.append(None)
             self.s.line, self.s.points, self.s.unmeasured = len(self.s.lines) - 1, [], 0
@@ -470,10 +481,10 @@ class RootSearch:
                 self.s.t = t
                 return self.stroke()
             # nothing measured on it, or what was tells it cannot make the request: not
-            # searched, and left out of the state (its records as if it did not exist)
+            # searched, and the state as it was (its records as if it did not exist)
             self.s.lines.pop()
             self.s.far_dx.pop()
-            self.s.line = back
+            self.s.line, self.s.points, self.s.unmeasured, self.s.t = back
         if turns_less:
             return None
         short = [(v, k) for k, v in enumerate(self.s.far_dx)
