@@ -67,6 +67,8 @@ def compare(a: Path, b: Path) -> None:
     for g in GROUPS:
         for st in STARTS:
             ks = sorted(k for k in A if k[1:] == (g, st) and k in B)
+            if not ks:
+                continue
             sa, sb_ = [score(A[k]) for k in ks], [score(B[k]) for k in ks]
             fmt = lambda v: ">100" if v > 100 else f"{v:g}"  # noqa: E731
             print(f"| {g} | {st} | {len(ks)} | {fmt(np.median(sa))}, {sum(v <= 100 for v in sa)} "
