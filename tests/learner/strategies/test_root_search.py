@@ -293,8 +293,8 @@ def cliff(u, at=0.7, below=2.0, above=6.0):
 
 #: The most strokes a search can make with no confirmation (``search_on``): a line is
 #: given up after ``LINE_STROKES``, and there are the lines, the edges and the longest far
-#: end again (the crawl's; the turn has no edge).
-NO_CONFIRM_BOUND = (len(FAR_ENDS) + len(EDGES) + 1) * LINE_STROKES
+#: end again unless every edge was searched (the crawl's; the turn has no edge).
+NO_CONFIRM_BOUND = (len(FAR_ENDS) + max(len(EDGES), 1)) * LINE_STROKES
 TURN_NO_CONFIRM_BOUND = (len(TURN_FAR_ENDS) + 1) * LINE_STROKES
 
 
@@ -436,6 +436,37 @@ def test_an_edge_too_short_for_the_request_is_not_searched_nor_kept():
     assert len(made) == len(FAR_ENDS) + 1  # each far end, the longest again
 
 
+def shoulder_limit(u):
+    """A robot whose farthest strokes lie on the shoulder's upper edge below the third
+    line's far end, as tuning robot 700017's do: 4.3 cm at the shoulder's limit and the
+    elbow's 0.6, 2.8 cm at the third line's far end (1, 0.7), next to nothing on the
+    elbow's upper edge; -0.5 deg per cm."""
+    dx = 4.3 * min(1.0, max(0.0, (u[0] - 0.5) / 0.5)) ** 2 * math.exp(-((u[1] - 0.6) / 0.15) ** 2)
+    return dx, -0.5 * dx
+
+
+def test_a_request_on_the_shoulders_edge_is_held_there_after_the_elbows():
+    search = RootSearch(4.0, 0.5, 5.0)
+    made, u = search_on(shoulder_limit, search)
+    dx, dh = shoulder_limit(u)
+    assert u is not None and search.s.lines[-1] == [*EDGES[1][0], *EDGES[1][1]]
+    assert abs(dx - 4.0) <= TARGET_CENTRE * 0.5 and abs(dh) <= LIMIT_CENTRE * 5.0
+    assert u[0] == pytest.approx(0.998) and 0.5 < u[1] < 0.7  # below the third far end
+    assert search.s.lines[-2] == [*EDGES[0][0], *EDGES[0][1]]  # the elbow's, searched first
+    assert RootState.from_json(search.s.to_json()) == search.s
+
+
+def test_with_every_edge_searched_the_far_end_is_not_made_again():
+    # 5.4 cm: beyond the shoulder's edge (4.3 at most), but not beyond half of what the
+    # lines' far ends make (2.8): both edges are searched, and then the search ends, the
+    # longest far end not made once more (the bound of a run)
+    search = RootSearch(5.4, 0.5, 5.0)
+    made, u = search_on(shoulder_limit, search)
+    assert u is None and not search.s.far_twice
+    assert search.s.lines[len(FAR_ENDS):] == [[*a, *b] for a, b in EDGES]
+    assert len(made) <= NO_CONFIRM_BOUND
+
+
 def test_the_turn_has_no_edge():
     assert HEADING.edges == () and DX.edges == EDGES
 
@@ -472,8 +503,9 @@ class LineRobot:
 
 #: The most strokes a run of the search makes with --confirm 2: LINE_STROKES on a line,
 #: and the last generation's stroke and its two repeats (at most four, an unmeasurable
-#: repeat made again), over the lines and the longest far end again.
-BOUND = (len(FAR_ENDS) + len(EDGES) + 1) * (LINE_STROKES + 2 * 2)
+#: repeat made again), over the lines, the edges and the longest far end again unless
+#: every edge was searched: 96.
+BOUND = (len(FAR_ENDS) + max(len(EDGES), 1)) * (LINE_STROKES + 2 * 2)
 
 
 def loop_run(tmp_path, respond, generations=400):
@@ -591,6 +623,8 @@ def test_an_edge_is_searched_beside_its_longest_stroke_until_the_gaps_are_narrow
     assert t([(0.0, -3.0), (0.5, -1.0), (0.75, -2.0), (1.0, -2.5)], []) == 0.25
     assert t([(0.5, -1.0), (0.75, -0.7), (0.875, -0.6), (1.0, -0.5)], []) is None
     assert t([(0.0, -4.0)], []) == 0.5 and t([(0.0, -5.0)], []) is None  # 4.5 < 9.5 / 2
+    search.s.far_dx[1] = 5.0  # but a line's far end made 5 cm, half of the request
+    assert t([(0.0, -5.0)], []) == 0.5
     assert t([], [(0.5, 1.0), (1.0, 2.0)]) == 0.25  # all long: towards the origin
     assert t([], [(0.0, 1.0), (1.0, 2.0)]) is None  # long at the origin: none shorter
 

@@ -14,9 +14,10 @@ taken the request's way (``|A|`` and ``sign(A) * heading`` for a turn). Strokes 
 not made, until a measured one replaces it.
 
 When every line from home misses the request (short of it, or turning more than the
-heading tolerance at it), the crawl searches the servo box's edge (:data:`EDGES`: the
-elbow's upper edge, where a robot's farthest strokes within the heading tolerance lie)
-from the far ends measured on it, before it gives up: a request near the robot's limit.
+heading tolerance at it), the crawl searches the servo box's edges (:data:`EDGES`: the
+elbow's upper edge, where most robots' farthest strokes within the heading tolerance lie,
+then the shoulder's, where the others' do) from the far ends measured on each, before it
+gives up: a request near the robot's limit.
 
 Every run of the search ends. A line is given up when its far end is short of the
 request, when it turns too much at the request (the crawl), when its quantity jumps across
@@ -26,11 +27,12 @@ no stroke of the line is within tolerance), or after ``LINE_STROKES`` strokes on
 measured or not, confirmation repeats included (its readings scatter too much for a
 confirmation to pass, or a stroke's repeats fail it over and over). A line's strokes stop
 at ``LINE_STROKES`` but for the last generation's, which a confirmation of ``n`` repeats
-makes up to ``1 + 2 n`` strokes long (an unmeasurable repeat is made again); with L lines,
-E edges and the longest far end made once more after them, a run of the search makes at
-most ``(L + E + 1) (LINE_STROKES + 2 n)`` strokes: 96 for the crawl, with its four lines,
-one edge and ``--confirm 2`` (112 with ``--init-network``'s line through its stroke; 80
-for the turn, which has no edge), then ends converged or
+makes up to ``1 + 2 n`` strokes long (an unmeasurable repeat is made again); with L lines
+and E edges, and the longest far end made once more after them unless every edge was
+searched, a run of the search makes at most ``(L + max(E, 1)) (LINE_STROKES + 2 n)``
+strokes: 96 for the crawl, with its four lines, two edges and ``--confirm 2`` (112 with
+``--init-network``'s line through its stroke; 80 for the turn, which has no edge), then
+ends converged or
 ``cannot_reach``, :meth:`RootSearch.why` saying why when a jump or ``LINE_STROKES`` gave
 a line up.
 """
@@ -61,14 +63,18 @@ FAR_ENDS = ((0.85, 1.0), (0.7, 1.0), (1.0, 0.7), (1.0, 1.0))
 #: build, 0.61-0.63 against 0.53-0.55 on variants 1 and 3), whose strokes the crawl makes
 #: (0.56 deg/cm at 4 cm): ``onearm reach`` steers by the difference of the two.
 TURN_FAR_ENDS = ((1.0, 1.0), (0.85, 1.0), (1.0, 0.7), (0.7, 1.0))
-#: The crawl's segments along the box's edges, searched after its lines (origin, end,
-#: fractions of each servo's range): the elbow's upper edge from the second line's far end
-#: to the corner, through the first line's. On the tuning robots a robot's farthest stroke
-#: within the heading tolerance lies there (the shoulder at 0.8 to 1.0 of its range), and
-#: a request near the robot's limit that every line from home misses, short or turning
-#: too much at it, is often within the tolerance there (tuning robot 700003: 8.4 cm,
-#: -4.4 deg at the shoulder's 0.8, where its first line turned -4.6 deg).
-EDGES = (((0.7, 1.0), (1.0, 1.0)),)
+#: The crawl's segments along the box's edges, searched after its lines, in order (origin,
+#: end, fractions of each servo's range). The elbow's upper edge from the second line's
+#: far end to the corner, through the first line's: on most tuning robots a robot's
+#: farthest stroke within the heading tolerance lies there (the shoulder at 0.8 to 1.0 of
+#: its range), and a request near the robot's limit that every line from home misses,
+#: short or turning too much at it, is often within the tolerance there (tuning robot
+#: 700003: 8.4 cm, -4.4 deg at the shoulder's 0.8, where its first line turned -4.6 deg).
+#: Then the shoulder's upper edge from mid-elbow to the corner, through the third line's
+#: far end: on the others the farthest strokes lie there, below that far end (tuning
+#: robot 700017: 3.8 cm at the elbow's 0.63, its third line's far end 0.8 cm, the corner
+#: and the first line's far end backwards).
+EDGES = (((0.7, 1.0), (1.0, 1.0)), ((1.0, 0.5), (1.0, 1.0)))
 #: Where an edge's search aims once a stroke on it within the request's tolerance turned
 #: too much: this fraction of the confirmation's centre (``TARGET_CENTRE`` of the
 #: tolerance) short of the request, where the stroke turns less and its mean can still
@@ -79,9 +85,9 @@ EDGE_AIM = 0.6
 #: next to its longest stroke (its shortest) are no wider than this (a fraction of it;
 #: 0.125 of the elbow's upper edge is 6.75 deg of the shoulder).
 EDGE_GAP = 0.125
-#: An edge whose longest stroke known (its far ends measured on the lines, its own
-#: strokes) makes less than this fraction of the request is given up: the lines' far ends
-#: on it tell that the request is beyond the robot (a request of 30 cm where they make 8).
+#: An edge is given up when the longest stroke known (its own, and the far end of every
+#: line measured) makes less than this fraction of the request: the robot cannot make it
+#: (a request of 30 cm where the lines make 8).
 EDGE_REACH = 0.5
 #: Fraction of a line from home below which a stroke barely moves the robot (the tuning
 #: robots' landscape: dx < 0.3 cm there on every line of ``FAR_ENDS``).
@@ -452,10 +458,11 @@ class RootSearch:
     def _next_line(self, turns_less: bool = False) -> np.ndarray | None:
         """Give the current line up: the next line from home (with ``turns_less``, the
         next of a smaller shoulder share) at the same t; after the last, the quantity's
-        next edge (:data:`EDGES`), when far ends measured on the lines lie on it and do
-        not tell it cannot make the request (:meth:`_edge_t`); then the longest far end
-        measured short once more; None when that was done (or, with ``turns_less`` or
-        when no far end was short, at once: the lines turned too much)."""
+        next edge not yet searched (:data:`EDGES`), when far ends measured on the lines
+        lie on it and do not tell it cannot make the request (:meth:`_edge_t`); then, if
+        some edge was not searched, the longest far end measured short once more; None
+        when that was done (or, with ``turns_less`` or when no far end was short, at once:
+        the lines turned too much)."""
         if self.s.far_twice:
             return None
         later = []
@@ -469,11 +476,11 @@ class RootSearch:
             self.s.points, self.s.unmeasured = [], 0
             self.s.t = float(np.clip(self.s.t, DEAD, 1.0))
             return self.stroke()
-        edge = [e for e in self.quantity.edges
-                if [*map(float, e[0]), *map(float, e[1])] not in self.s.lines]
-        if edge:  # every line from home given up: the box's next edge, from its far ends
+        edges = [[*map(float, e[0]), *map(float, e[1])] for e in self.quantity.edges]
+        for edge in [e for e in edges if e not in self.s.lines]:
+            # every line from home given up: the box's next edge, from its far ends
             back = (self.s.line, self.s.points, self.s.unmeasured, self.s.t)
-            self.s.lines.append([*map(float, edge[0][0]), *map(float, edge[0][1])])
+            self.s.lines.append(edge)
             self.s.far_dx.append(None)
             self.s.line, self.s.points, self.s.unmeasured = len(self.s.lines) - 1, [], 0
             t = self._next_t() if self._anchors() else None
@@ -485,8 +492,8 @@ class RootSearch:
             self.s.lines.pop()
             self.s.far_dx.pop()
             self.s.line, self.s.points, self.s.unmeasured, self.s.t = back
-        if turns_less:
-            return None
+        if turns_less or (edges and all(e in self.s.lines for e in edges)):
+            return None  # (every edge searched: the far end again would pass the bound)
         short = [(v, k) for k, v in enumerate(self.s.far_dx)
                  if v is not None and v < self.D - TARGET_CENTRE * self.tol]
         if not short:
@@ -531,13 +538,14 @@ class RootSearch:
         rises towards it), or, when all are long, the middle of the gap below the shortest
         (towards the origin), the edge's ends bounding the gaps;
         None (give the edge up) once both gaps are ``EDGE_GAP`` wide or less, or when the
-        longest is short of ``EDGE_REACH`` of the request. Something is known: an edge is
+        longest, or any line's far end, is short of ``EDGE_REACH`` of the request. Something is known: an edge is
         searched only from far ends measured on it (:meth:`_next_line`)."""
         known = neg or pos
         if not known:
             return 0.5
         best = max(neg, key=lambda p: (p[1], p[0])) if neg else min(pos, key=lambda p: p[1])
-        if neg and best[1] + self._aim() < EDGE_REACH * self.D:
+        longest = max([best[1] + self._aim()] + [q for q in self.s.far_dx if q is not None])
+        if neg and longest < EDGE_REACH * self.D:
             return None
         ts = sorted({0.0, 1.0, *(t for t, _ in known)})
         k = ts.index(best[0])
