@@ -455,7 +455,7 @@ def table(results: list[dict], budget: int, rng, able: dict | None = None) -> st
         out.append("|---|---|---|---|---|---|---|---|---|---|")
         for g in order:
             runs = groups[g]
-            v = [score(r, budget) for r in runs.values()]
+            v = [score(runs[u], budget) for u in sorted(runs)]  # the same in a run and a merge
             m, lo, hi = boot_median(v, rng)
             conv = [r for r in runs.values() if r["converged"]]
             cr = sum(r["status"] == "cannot_reach" for r in runs.values())
@@ -588,7 +588,9 @@ def prior_comparison(results: list[dict], budget: int) -> str:
 
 def plot(results: list[dict], budget: int, path: Path) -> None:
     """Fraction of runs converged against strokes, one panel per start setting (headline
-    distance, each learner's default settings)."""
+    distance), each learner's row of the table: the settings chosen for it there (its
+    defaults, when it ran several, as in tuning), onearm's tuned row left out (it repeats
+    a row)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -601,9 +603,12 @@ def plot(results: list[dict], budget: int, path: Path) -> None:
     for ax, start in zip(axes[0], starts):
         for k, label in enumerate(STREAMS):
             rs = [r for r in results if r["label"] == label and r["start"] == start
-                  and r["group"] == group and r["settings"] == {}]
-            if not rs:
+                  and r["group"] == group]
+            settings = {json.dumps(r["settings"], sort_keys=True) for r in rs}
+            if not rs or label == TUNED:
                 continue
+            if len(settings) > 1:  # tuning: each candidate's runs; its defaults' drawn
+                rs = [r for r in rs if r["settings"] == {}] or rs
             v = np.array([score(r, budget) for r in rs])
             ax.step(t, [(v <= x).mean() for x in t], where="post", label=label,
                     lw=2.2 if label.startswith("onearm") else 1.2,

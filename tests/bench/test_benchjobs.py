@@ -244,6 +244,30 @@ def test_the_bars_pass_only_when_every_bar_is_met():
     assert "interval above zero: NO (not against: TPE)" in text
 
 
+def test_the_table_is_the_same_whatever_order_the_results_come_in():
+    # a run prints results in the order they finished, a merge in the file's (with these
+    # strokes the median's interval drawn in the results' order differed)
+    rng = np.random.default_rng(7)
+    rs = [_r(lb, i, int(k)) for lb in (sb.DEFAULTS, "TPE")
+          for i, k in enumerate(rng.integers(3, 60, 40))]
+    shuffled = [rs[k] for k in rng.permutation(len(rs))]
+    assert sb.table(shuffled, 100, np.random.default_rng(0)) == sb.table(
+        rs, 100, np.random.default_rng(0))
+
+
+def test_the_figure_draws_each_learners_chosen_settings(tmp_path, monkeypatch):
+    drawn = []
+    import matplotlib.axes
+
+    real = matplotlib.axes.Axes.step
+    monkeypatch.setattr(matplotlib.axes.Axes, "step", lambda self, *a, **k: (
+        drawn.append(k["label"]), real(self, *a, **k))[1])
+    rs = ([_r(sb.DEFAULTS, i, 4) for i in range(3)] + [_r(sb.TUNED, i, 4) for i in range(3)]
+          + [_r("TPE", i, 20, settings={"n_startup": 5}) for i in range(3)])
+    sb.plot(rs, 100, tmp_path / "f.png")
+    assert drawn == [sb.DEFAULTS, "TPE"] and (tmp_path / "f.png").exists()
+
+
 def test_with_and_without_the_prior_is_paired_on_the_same_robots():
     rs = ([_r(sb.DEFAULTS, i, 25, start="nothing") for i in range(6)]
           + [_r(sb.DEFAULTS, i, 5, start="prior") for i in range(6)]
