@@ -341,7 +341,17 @@ def _run_peer(robot, kind: str, settings: dict, rng, goal, start_u, prior) -> st
 
 
 def job(a: dict) -> dict:
-    """One learner, one setting, one start, one robot, one distance: its score."""
+    """One learner, one setting, one start, one robot, one distance: its score, computed
+    with one BLAS thread, as in a Ray task (Ray's workers have one; a local worker's BLAS
+    threads sum a GP's matrix products in another order, and its converged stroke moved
+    by about 1e-8 cm)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _job(a)
+
+
+def _job(a: dict) -> dict:
     sys.path.insert(0, BENCH)
     from crawl_learning import make_robot
 
