@@ -469,3 +469,14 @@ def test_the_reachability_search_finds_a_reachable_distance_and_not_an_impossibl
     assert abs(yes["able_centre_stroke"][2] - 4.0) <= 0.25
     no = sb.able({**a, "distance": 30.0})
     assert not no["able"] and not no["able_centre"] and no["strokes"] == 25
+
+
+def test_a_job_runs_on_one_blas_thread_as_a_ray_task_does(monkeypatch):
+    # a local worker's BLAS threads summed a GP's products in another order than a Ray
+    # task's one thread: its converged stroke's truth differed by 3.5e-8 cm
+    from threadpoolctl import threadpool_info
+
+    seen = []
+    monkeypatch.setattr(sb, "_job", lambda a: seen.append(
+        {i["num_threads"] for i in threadpool_info()}) or {"ok": a})
+    assert sb.job({"x": 1}) == {"ok": {"x": 1}} and seen == [{1}]
