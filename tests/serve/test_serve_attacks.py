@@ -385,10 +385,18 @@ def test_cannot_reach_is_a_state_of_its_own_and_not_resumable(client, runs):
     res = json.loads((runs / "done" / "result.json").read_text())
     (runs / "done" / "result.json").write_text(json.dumps({**res, "status": "cannot_reach",
                                                            "reason": "cannot_reach"}))
-    assert run_state(runs / "done")[0] == "cannot_reach"
+    assert run_state(runs / "done") == ("cannot_reach",
+                                        "this robot cannot make the requested stroke")
     assert client.get("/api/runs").json()["runs"][0]["state"] == "cannot_reach"
     r = client.post("/api/resume", data={"run": "done", "token": TOKEN})
     assert r.status_code == 409 and "cannot reach" in r.json()["error"]
+    why = "its dx jumps across the requested 4 cm on the lines to (0.85, 1) (from 2.00 to 6.00 cm)"
+    tmp = runs / "done" / "result.json.tmp"  # replaced as onearm writes it (the list's
+    tmp.write_text(json.dumps({**res, "status": "cannot_reach", "reason": "cannot_reach",
+                               "why": why}))  # signature is the folder's)
+    os.replace(tmp, runs / "done" / "result.json")
+    listed = client.get("/api/runs").json()["runs"][0]
+    assert listed["why"] == "this robot cannot make the requested stroke: " + why
 
 
 # -- binds other machines reach -----------------------------------------------------------------

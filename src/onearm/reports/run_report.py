@@ -97,7 +97,9 @@ def summary(meta: dict, rows: list[dict[str, str]], result: dict | None) -> str:
                if result["status"] == "converged"
                else f"{result['status'].replace('_', ' ')} after {gens}"
                + (": the network saturated (an output pinned at 0 or 1)"
-                  if result.get("reason") == "saturated" else ""))
+                  if result.get("reason") == "saturated" else "")
+               + (f": {result['why']}" if result["status"] == "cannot_reach"
+                  and isinstance(result.get("why"), str) and result["why"] else ""))
     return head + "\n" + end + "\n"
 
 

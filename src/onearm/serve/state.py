@@ -5,7 +5,7 @@ A run's state, decided from its files:
 * ``running``        a process holds the run's lock (:func:`onearm.records.lock_holder`);
 * ``converged`` / ``not_converged`` / ``cannot_reach``   result.json says so (the run ended;
   ``cannot_reach``: the robot cannot make the requested stroke, so Resume would only end
-  the same way);
+  the same way; the page says so, with the search's reason when result.json has one);
 * ``hardware_fault`` stop.json says a device failed (the CLI writes it, then stops safely);
 * ``stopped``        anything else: stopped by Ctrl-C, SIGTERM or the page (stop.json), or
   killed; the records are complete up to the last generation and ``--resume`` continues;
@@ -201,8 +201,11 @@ def run_state(folder: Path) -> tuple[str, str]:
     except Damaged as exc:
         return "damaged", str(exc)
     if isinstance(result, dict) and result.get("status") in ENDED:
-        return result["status"], str(result.get("reason", "")) \
-            if result["status"] == "cannot_reach" else ""
+        if result["status"] != "cannot_reach":
+            return result["status"], ""
+        why = result.get("why")  # the search's reason, when it has one (result.json)
+        return "cannot_reach", "this robot cannot make the requested stroke" + (
+            f": {why}" if isinstance(why, str) and why else "")
     if isinstance(stop, dict) and stop.get("reason") == "hardware_fault":
         return "hardware_fault", str(stop.get("message", ""))
     return "stopped", "" if not isinstance(stop, dict) else str(stop.get("message", ""))

@@ -528,6 +528,10 @@ def test_a_run_on_a_jump_ends_cannot_reach_within_the_bound_its_result_saying_wh
     import json
 
     assert json.loads((tmp_path / "r" / "result.json").read_text())["why"] == res.why
+    from onearm.reports.run_report import report  # and the report says it too
+
+    assert f"cannot reach after {res.generations} generations: {res.why}\n" in report(
+        tmp_path / "r", plots=False)
 
 
 def test_repeats_that_fail_the_stroke_over_and_over_end_within_the_bound(tmp_path):
