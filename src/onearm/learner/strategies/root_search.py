@@ -276,10 +276,10 @@ class RootSearch:
         home, far = self._ends()
         return np.clip(home + t * (far - home), MARGIN, 1 - MARGIN)
 
-    def _ends(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Line ``k``'s (default: the current one's) origin and far end: home and its far
-        end, or an edge's two ends (a line of four values, :data:`EDGES`)."""
-        v = self.s.lines[self.s.line if k is None else k]
+    def _ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """The current line's origin and far end: home and its far end, or an edge's two
+        ends (a line of four values, :data:`EDGES`)."""
+        v = self.s.lines[self.s.line]
         return ((np.asarray(v[:2]), np.asarray(v[2:])) if len(v) == 4
                 else (np.asarray(HOME), np.asarray(v)))
 
@@ -298,15 +298,16 @@ class RootSearch:
             return self.D - EDGE_AIM * TARGET_CENTRE * self.tol  # needs them all within
         return self.D
 
-    def _anchors(self) -> list[tuple[float, float, float]]:
+    def _anchors(self, aim: float | None = None) -> list[tuple[float, float, float]]:
         """On an edge: (t, g, nan) of every far end measured on an earlier line whose
         stroke is one of the edge's (both clipped ``MARGIN`` inside the box, as strokes
         are made: a far end of ``line_far`` lies ``MARGIN`` inside), its mean ``g``
-        standing for a stroke made there; [] on a line from home."""
+        standing for a stroke made there (``aim``: :meth:`_aim`, when the caller has
+        it); [] on a line from home."""
         if not self._on_edge():
             return []
         o, f = self._ends()
-        aim, out = self._aim(), []
+        aim, out = self._aim() if aim is None else aim, []
         for k, q in enumerate(self.s.far_dx):
             if q is None or k == self.s.line or len(self.s.lines[k]) == 4:
                 continue
@@ -332,7 +333,7 @@ class RootSearch:
         made = [(float(np.mean([p[0] for p in g])),
                  float(np.mean([self._q(p[1:]) for p in g])) - aim,
                  float(np.mean([self._bounded(p[1:]) for p in g]))) for g in groups]
-        return sorted(made + [a for a in self._anchors()
+        return sorted(made + [a for a in self._anchors(aim)
                               if all(abs(a[0] - m[0]) >= SAME for m in made)])
 
     def measured(self, readings: list[tuple[float, float]]) -> np.ndarray | None:
