@@ -84,7 +84,15 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
+# One BLAS and OpenMP thread in every job, locally as in a Ray task (which has one): the
+# threads of a local worker's BLAS sum a GP's matrix products in another order, and its
+# converged stroke moved by about 1e-8 cm. Set before numpy, scipy or scikit-learn load
+# their libraries (they read it then; the workers inherit it); :func:`job` limits the
+# ones already loaded in a process that imported them first (a Ray worker, a test).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = str(ROOT / "bench")
@@ -342,11 +350,15 @@ def _run_peer(robot, kind: str, settings: dict, rng, goal, start_u, prior) -> st
 
 def job(a: dict) -> dict:
     """One learner, one setting, one start, one robot, one distance: its score, computed
-    with one BLAS thread, as in a Ray task (Ray's workers have one; a local worker's BLAS
-    threads sum a GP's matrix products in another order, and its converged stroke moved
-    by about 1e-8 cm)."""
+    with one BLAS thread, as in a Ray task (see the thread variables above; the libraries
+    a job loads are imported first, so the limit holds them too)."""
+    import scipy.linalg  # noqa: F401  (their BLAS and OpenMP, loaded before the limit)
     from threadpoolctl import threadpool_limits
 
+    try:
+        import sklearn.gaussian_process  # noqa: F401  (the GP's, through bayes_opt)
+    except ImportError:  # without the bench extra: no GP
+        pass
     with threadpool_limits(1):
         return _job(a)
 
@@ -599,8 +611,8 @@ def prior_comparison(results: list[dict], budget: int) -> str:
 def plot(results: list[dict], budget: int, path: Path) -> None:
     """Fraction of runs converged against strokes, one panel per start setting (headline
     distance), each learner's row of the table: the settings chosen for it there (its
-    defaults, when it ran several, as in tuning), onearm's tuned row left out (it repeats
-    a row)."""
+    first candidate, when it ran several, as in tuning), onearm's tuned row left out (it
+    repeats a row)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -617,8 +629,9 @@ def plot(results: list[dict], budget: int, path: Path) -> None:
             settings = {json.dumps(r["settings"], sort_keys=True) for r in rs}
             if not rs or label == TUNED:
                 continue
-            if len(settings) > 1:  # tuning: each candidate's runs; its defaults' drawn
-                rs = [r for r in rs if r["settings"] == {}] or rs
+            if len(settings) > 1:  # tuning: each candidate's runs; its first one's drawn
+                first = LEARNERS[label][2][0] if LEARNERS[label][2] else {}
+                rs = [r for r in rs if r["settings"] == first]
             v = np.array([score(r, budget) for r in rs])
             ax.step(t, [(v <= x).mean() for x in t], where="post", label=label,
                     lw=2.2 if label.startswith("onearm") else 1.2,

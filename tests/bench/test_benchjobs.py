@@ -6,6 +6,7 @@ Only tuning robots are run; no held-out robot is touched."""
 import argparse
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -266,6 +267,16 @@ def test_the_figure_draws_each_learners_chosen_settings(tmp_path, monkeypatch):
           + [_r("TPE", i, 20, settings={"n_startup": 5}) for i in range(3)])
     sb.plot(rs, 100, tmp_path / "f.png")
     assert drawn == [sb.DEFAULTS, "TPE"] and (tmp_path / "f.png").exists()
+    first = sb.LEARNERS["TPE"][2][0]  # tuning: every candidate ran; its first one is drawn
+    tuning = rs[:3] + [_r("TPE", i, 20 + 10 * k, settings=c)
+                       for k, c in enumerate(sb.LEARNERS["TPE"][2]) for i in range(3)]
+    drawn.clear()
+    scored = []
+    monkeypatch.setattr(sb, "score", lambda r, budget, real=sb.score: (
+        scored.append((r["label"], r["settings"])), real(r, budget))[1])
+    sb.plot(tuning, 100, tmp_path / "g.png")
+    assert drawn == [sb.DEFAULTS, "TPE"] and first != {}
+    assert [s for lb, s in scored if lb == "TPE"] == [first] * 3
 
 
 def test_with_and_without_the_prior_is_paired_on_the_same_robots():
@@ -480,3 +491,24 @@ def test_a_job_runs_on_one_blas_thread_as_a_ray_task_does(monkeypatch):
     monkeypatch.setattr(sb, "_job", lambda a: seen.append(
         {i["num_threads"] for i in threadpool_info()}) or {"ok": a})
     assert sb.job({"x": 1}) == {"ok": {"x": 1}} and seen == [{1}]
+
+
+def test_a_fresh_worker_loads_its_libraries_on_one_thread(tmp_path):
+    # in a new process (a local worker's first job), the libraries a job loads itself
+    # (scipy's own BLAS, scikit-learn's OpenMP) are on one thread too
+    script = tmp_path / "fresh.py"
+    script.write_text(
+        "import importlib.util, json, sys\n"
+        f"sys.path.insert(0, {str(ROOT / 'bench')!r})\n"
+        f"spec = importlib.util.spec_from_file_location('sb', {str(ROOT / 'bench' / 'stroke_benchmark.py')!r})\n"
+        "sb = importlib.util.module_from_spec(spec); spec.loader.exec_module(sb)\n"
+        "def body(a):\n"
+        "    import scipy.optimize, sklearn.gaussian_process\n"
+        "    from threadpoolctl import threadpool_info\n"
+        "    return sorted({i['num_threads'] for i in threadpool_info()})\n"
+        "sb._job = body\n"
+        "print(json.dumps(sb.job({})))\n")
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         env=env, check=True)
+    assert json.loads(out.stdout) == [1]

@@ -220,8 +220,8 @@ class RootSearch:
     measured, else a secant through the two nearest ones (``(DEAD, -R)`` standing for an
     unmade short stroke), clipped to the line. A line is given up when its far end is
     measured short of the request (it is the most the line gives; after the last line and
-    the quantity's edges, the longest far end measured short is made once more before the
-    search gives up), or,
+    the quantity's edges, unless every edge was searched, the longest far end measured
+    short is made once more before the search gives up), or,
     with a bound, when a stroke within the request's tolerance has the other component
     beyond ``LIMIT_CENTRE`` of ``bound_tol`` (a confirmed stroke's mean must be within
     it: the next line of a smaller shoulder share, which turns less per cm), or when its
@@ -539,7 +539,8 @@ class RootSearch:
         rises towards it), or, when all are long, the middle of the gap below the shortest
         (towards the origin), the edge's ends bounding the gaps;
         None (give the edge up) once both gaps are ``EDGE_GAP`` wide or less, or when the
-        longest, or any line's far end, is short of ``EDGE_REACH`` of the request. Something is known: an edge is
+        longest stroke known, on the edge or at any line's far end, is short of
+        ``EDGE_REACH`` of the request. Something is known: an edge is
         searched only from far ends measured on it (:meth:`_next_line`)."""
         known = neg or pos
         if not known:
