@@ -256,6 +256,7 @@ def test_the_table_is_the_same_whatever_order_the_results_come_in():
         rs, 100, np.random.default_rng(0))
 
 
+@pytest.mark.needs("matplotlib", "plots")
 def test_the_figure_draws_each_learners_chosen_settings(tmp_path, monkeypatch):
     drawn = []
     import matplotlib.axes
@@ -482,6 +483,8 @@ def test_the_reachability_search_finds_a_reachable_distance_and_not_an_impossibl
     assert not no["able"] and not no["able_centre"] and no["strokes"] == 25
 
 
+@pytest.mark.needs("threadpoolctl", "bench")
+@pytest.mark.needs("scipy", "bench")
 def test_a_job_runs_on_one_blas_thread_as_a_ray_task_does(monkeypatch):
     # a local worker's BLAS threads summed a GP's products in another order than a Ray
     # task's one thread: its converged stroke's truth differed by 3.5e-8 cm
@@ -493,6 +496,8 @@ def test_a_job_runs_on_one_blas_thread_as_a_ray_task_does(monkeypatch):
     assert sb.job({"x": 1}) == {"ok": {"x": 1}} and seen == [{1}]
 
 
+@pytest.mark.needs("threadpoolctl", "bench")
+@pytest.mark.needs("sklearn", "bench")
 def test_a_fresh_worker_loads_its_libraries_on_one_thread(tmp_path):
     # in a new process (a local worker's first job), the libraries a job loads itself
     # (scipy's own BLAS, scikit-learn's OpenMP) are on one thread too
