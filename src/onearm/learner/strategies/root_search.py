@@ -546,8 +546,8 @@ class RootSearch:
         if not known:
             return 0.5
         best = max(neg, key=lambda p: (p[1], p[0])) if neg else min(pos, key=lambda p: p[1])
-        longest = max([best[1] + self._aim()] + [q for q in self.s.far_dx if q is not None])
-        if neg and longest < EDGE_REACH * self.D:
+        if neg and max([best[1] + self._aim()] + [q for q in self.s.far_dx if q is not None]
+                       ) < EDGE_REACH * self.D:  # the longest known, here or at a far end
             return None
         ts = sorted({0.0, 1.0, *(t for t, _ in known)})
         k = ts.index(best[0])
