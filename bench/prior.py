@@ -2,7 +2,9 @@
 the two servo angles) trained in simulation over robot variants, to start a learner on a
 robot it has never seen.
 
-    .venv/bin/python bench/prior.py --robots 8 --out /tmp/onearm_prior.json --workers 2
+    .venv/bin/python bench/prior.py --out bench/results/stroke_prior.json --workers 2
+
+(48 prior robots, a 5-degree grid: about 5 minutes on 2 cores.)
 
 **Data.** Each prior robot (``stroke_benchmark.PRIOR_BASE + k``, disjoint from the tuning
 and held-out robots) makes every stroke of a ``--step``-degree grid over the upper quarter
@@ -17,7 +19,13 @@ of this population (its bias and its spread across robots both count).
 
 **Network.** onearm's own network (H = ``--hidden``, sigmoid outputs = fractions of each
 servo's range, as ``onearm train`` denormalizes them), input ``x = (D - lo) / (hi - lo)``,
-fitted to the targets by Adam on the mean squared error. ``onearm train --init-network
+fitted to the targets by Adam on the mean squared error.
+
+**Size.** 48 robots on a 5-degree grid, not the 8 on a 10-degree grid of the prior of the
+seed-2044 and seed-3779 tables: at 4 cm from the prior on 100 tuning robots onearm's
+defaults converged in at most 4 strokes on 74 robots, against 49 with the smaller prior
+(its first stroke was already within the confirmation's centre on 30, against 11; median
+4 against 5; BENCHMARKS.md, "The prior's size: development figures"). ``onearm train --init-network
 FILE --input x`` starts from it (``stroke_benchmark.py --starts prior``); the peers start
 at its stroke for D.
 """
@@ -150,8 +158,8 @@ def main(argv=None) -> int:
     from onearm.robots.sim.robot import SimRobot
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--robots", type=int, default=8, help="prior robots (simulated variants)")
-    ap.add_argument("--step", type=float, default=10.0, help="grid step, degrees")
+    ap.add_argument("--robots", type=int, default=48, help="prior robots (simulated variants)")
+    ap.add_argument("--step", type=float, default=5.0, help="grid step, degrees")
     ap.add_argument("--range", type=float, nargs=2, default=[0.5, 10.0], metavar=("LO", "HI"),
                     help="requested dx the network is asked for, cm")
     ap.add_argument("--hidden", type=int, default=20)
