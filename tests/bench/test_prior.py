@@ -3,7 +3,6 @@ robots, along one path; the network fitted to them gives them back, and a prior 
 once is read back by ``load`` and asked for a distance by ``stroke``. No simulator: the
 robots' landscapes here are made up."""
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -11,13 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "bench"))
-sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
 
-_spec = importlib.util.spec_from_file_location("prior", ROOT / "bench" / "prior.py")
-prior = sys.modules["prior"] = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(prior)
+import prior  # noqa: E402  (bench/prior.py, which puts src on the path itself)
 
 
 def _landscapes():
